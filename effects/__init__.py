@@ -1,0 +1,1 @@
+"""Effect presets: one declarative module each, found by :mod:`engine.discovery`."""

@@ -1,0 +1,217 @@
+"""Scene spec -> pool fields, compiled stages and a :class:`World` to step.
+
+This is the only place that reads a :class:`engine.spec.Scene`. It decides
+which attributes the pool allocates and which stages the kernels contain, so
+a scene compiles and carries only what it uses: fireworks get no collider
+code if they have no colliders, a single-kind scene has no ``kind`` field,
+constant colours never become a per-particle attribute.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from .creation import compile_initializer, constant_or_none
+from .distributions import Constant
+from .errors import EmberError
+from .integrate import INTEGRATORS
+from .lifecycle import ChildRule, EmissionEvent, Lifecycle
+from .pool import CATALOG, Attribute, Counter, ParticlePool
+from .render.framebuffer import Framebuffer
+from .render.looks import Hidden, Sprite
+from .render.sprites import KindLook, SpriteRenderer
+from .rng import StreamAllocator
+from .solver import KindMotion, Solver
+from .spec import Scene
+
+#: Rough per-pixel cost of the framebuffer (i32 RGB accumulator + u8 RGB image).
+FRAMEBUFFER_BYTES_PER_PIXEL = 12 + 3
+
+
+def plan_attributes(scene: Scene) -> dict[str, Attribute]:
+    """The built-in attributes this scene needs, each with why."""
+    kinds = scene.kinds
+    visible = [k for k in kinds if not isinstance(k.look, Hidden)]
+    needed = ["position", "velocity", "mass"]
+    if len(kinds) > 1:
+        needed.append("kind")
+    if any(k.lifespan is not None for k in kinds):
+        needed += ["age", "lifespan"]
+    if any(constant_or_none(k.color) is None for k in visible):
+        needed.append("color")
+    if any(isinstance(k.look, Sprite) and constant_or_none(k.size) is None for k in visible):
+        needed.append("size")
+    if any(k.rotation is not None for k in kinds):
+        needed.append("rotation")
+    if any(k.trails for k in kinds):
+        needed.append("previous_position")
+    if any(k.spawn_rules for k in kinds):
+        needed.append("serial")
+    if any(k.on_contact and not k.die_on_contact for k in kinds):
+        needed.append("contact")
+    return {name: CATALOG[name] for name in needed}
+
+
+def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:
+    """The scene's own attributes, float32 with the dimension of their distribution."""
+    custom: dict[str, Attribute] = {}
+    for kind in scene.kinds:
+        for name, dist in kind.attributes.items():
+            attribute = Attribute(dist.dim, ti.f32, "", f"custom, declared by {kind.name}")
+            if name in custom and custom[name].dim != attribute.dim:
+                raise EmberError(f"attribute {name!r} is declared with different sizes by two kinds")
+            custom.setdefault(name, attribute)
+    return custom
+
+
+def estimate_bytes(scene: Scene, width: int, height: int) -> int:
+    """Device memory the scene will allocate, before allocating it."""
+    per_particle = 5 + sum(a.bytes for a in plan_attributes(scene).values())
+    per_particle += 4 * sum(len(k.trails) for k in scene.kinds)
+    per_particle += sum(a.bytes for a in plan_custom_attributes(scene).values())
+    return scene.capacity * per_particle + width * height * FRAMEBUFFER_BYTES_PER_PIXEL
+
+
+class World:
+    """A built scene: the pool, its stages, and the clock.
+
+    Call :meth:`step` to advance one frame and :meth:`render` for the frame's
+    image; :meth:`stats` reads the counters.
+    """
+
+    def __init__(self, scene: Scene, width: int, height: int, seed: int | None = None,
+                 integrator: str = "symplectic-euler"):
+        if integrator not in INTEGRATORS:
+            raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+        self.scene = scene
+        self.width, self.height = width, height
+        self.frame_dt = 1.0 / scene.fps
+        self.time = 0.0
+        self.frame = 0
+        self.integrator = INTEGRATORS[integrator]()
+        attributes = plan_attributes(scene)
+        trail_count = sum(len(k.trails) for k in scene.kinds)
+        custom = plan_custom_attributes(scene)
+        self.pool = ParticlePool(scene.capacity, attributes, trail_count, custom)
+        self.seed = ti.field(ti.u32, ())
+        self.seed[None] = np.uint32(scene.seed if seed is None else seed)
+        streams = StreamAllocator()
+        defaults = {name: Constant((0.0,) * a.dim if a.dim > 1 else 0.0) for name, a in custom.items()}
+        initializers = []
+        for index, kind in enumerate(scene.kinds):
+            missing = {n: d for n, d in defaults.items() if n not in kind.attributes}
+            if missing:
+                kind = _with_attributes(kind, missing)
+            initializers.append(compile_initializer(kind, index, self.pool, streams, self.seed))
+        self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
+                                   self._rules(streams, initializers))
+        self.solver = Solver(self.pool, [self._motion(k) for k in scene.kinds], scene.substeps, scene.dt,
+                             scene.bounds.outside_func() if scene.bounds else None)
+        self.framebuffer = Framebuffer(width, height)
+        looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
+        self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer)
+        self.peak_alive = 0
+
+    # -- compile --------------------------------------------------------------
+
+    def _events(self, streams: StreamAllocator, initializers: list) -> list[EmissionEvent]:
+        events = []
+        for number, emitter in enumerate(self.scene.emitters):
+            index = self.scene.kind_index(emitter.kind)
+            label = emitter.name or f"{emitter.kind} emitter {number}"
+            common = dict(kind_index=index, initialize=initializers[index], sample_shape=emitter.shape.sampler(streams),
+                          sample_velocity=emitter.velocity.sampler(3, streams, f"{label}.velocity"))
+            if emitter.rate > 0:
+                events.append(EmissionEvent(f"{label}, {emitter.rate:g}/s", rate=emitter.rate,
+                                            start=emitter.start, stop=emitter.stop,
+                                            stream=streams.take(1), **common))
+            for burst in emitter.bursts:
+                events.append(EmissionEvent(f"{label}, {burst.count} at {burst.time:g} s",
+                                            burst_time=burst.time, burst_count=burst.count,
+                                            burst_frame=math.floor(burst.time * self.scene.fps + 1e-6), **common))
+        return events
+
+    def _rules(self, streams: StreamAllocator, initializers: list) -> list[list[ChildRule]]:
+        carries = iter(self.pool.trail_carry)
+        rules_by_kind = []
+        for kind in self.scene.kinds:
+            rules = []
+            for trigger, group in (("death", kind.on_death), ("contact", kind.on_contact), ("trail", kind.trails)):
+                for rule in group:
+                    child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)],
+                                      rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity"),
+                                      rule.inherit)
+                    if trigger == "trail":
+                        child.rate, child.carry, child.stream = rule.rate, next(carries), streams.take(1)
+                    else:
+                        child.count = rule.count
+                    rules.append(child)
+            rules_by_kind.append(rules)
+        return rules_by_kind
+
+    def _motion(self, kind) -> KindMotion:
+        scene = self.scene
+        accelerations, relaxations, names = [], [], []
+        if scene.gravity.active:
+            accelerations.append(scene.gravity.acceleration_func())
+            names.append("gravity")
+        if kind.drag is not None and kind.drag.factor(scene.air) > 0:
+            relaxations.append(kind.drag.exact_update_func(scene.air))
+            names.append("drag (exact quadratic sub-step)")
+        names.append(f"integrate: {self.integrator.name}")
+        colliders = [c.collide_func() for c in scene.colliders] if kind.collides else []
+        names += [f"collide: {c.name}" for c in scene.colliders] if kind.collides else []
+        return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, relaxations),
+                          colliders, kind.die_on_contact, bool(kind.on_contact) and not kind.die_on_contact,
+                          names)
+
+    # -- run ------------------------------------------------------------------
+
+    def stages(self) -> list[str]:
+        """Every stage the scene's kernels contain, in execution order."""
+        return self.lifecycle.stage_names() + self.solver.stage_names() + self.renderer.stage_names()
+
+    def step(self) -> None:
+        """Advance one frame: create and destroy, then move through the substeps."""
+        self.lifecycle.run(self.frame, self.time, self.frame_dt)
+        self.solver.advance(self.time)
+        self.time = (self.frame + 1) * self.frame_dt
+        self.frame += 1
+        self.peak_alive = max(self.peak_alive, self.pool.alive_count())
+
+    def render(self, camera=None) -> np.ndarray:
+        """The current frame as (height, width, 3) uint8 sRGB."""
+        basis = (camera or self.scene.camera).basis(self.width, self.height)
+        self.renderer.draw(*(ti.math.vec3(*basis[k]) for k in ("eye", "right", "up", "forward")),
+                           basis["focal"])
+        bottom = self.scene.background
+        top = self.scene.background_top or bottom
+        self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure)
+        return self.framebuffer.to_numpy()
+
+    def stats(self) -> dict[str, int]:
+        """Live particles now and running totals."""
+        counters = self.pool.counters.to_numpy()
+        return {
+            "alive": self.pool.alive_count(),
+            "peak_alive": self.peak_alive,
+            "spawned": int(counters[Counter.SPAWNED]),
+            "died": int(counters[Counter.DIED]),
+            "dropped": int(counters[Counter.DROPPED]),
+            "nonfinite": int(counters[Counter.NONFINITE]),
+        }
+
+
+def _with_attributes(kind, extra: dict):
+    from dataclasses import replace
+
+    return replace(kind, attributes={**kind.attributes, **extra})
+
+
+def build(scene: Scene, width: int = 640, height: int = 360, seed: int | None = None,
+          integrator: str = "symplectic-euler") -> World:
+    """Allocate and compile ``scene`` for images of ``width`` × ``height``; ``ti.init`` first."""
+    return World(scene, width, height, seed, integrator)

@@ -1,0 +1,82 @@
+"""Validation helpers for specs: each raises :class:`EmberError` in one line."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .errors import EmberError
+
+
+def finite(name: str, value: Any) -> float:
+    """A finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise EmberError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise EmberError(f"{name} must be finite, got {value!r}")
+    return float(value)
+
+
+def positive(name: str, value: Any) -> float:
+    """A finite number > 0."""
+    value = finite(name, value)
+    if value <= 0:
+        raise EmberError(f"{name} must be > 0, got {value:g}")
+    return value
+
+
+def non_negative(name: str, value: Any) -> float:
+    """A finite number >= 0."""
+    value = finite(name, value)
+    if value < 0:
+        raise EmberError(f"{name} must be >= 0, got {value:g}")
+    return value
+
+
+def unit_interval(name: str, value: Any) -> float:
+    """A number in [0, 1] (elasticity, friction)."""
+    value = finite(name, value)
+    if not 0.0 <= value <= 1.0:
+        raise EmberError(f"{name} must be in [0, 1], got {value:g}")
+    return value
+
+
+def count(name: str, value: Any, minimum: int = 0) -> int:
+    """An integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise EmberError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise EmberError(f"{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def vec3(name: str, value: Any) -> tuple[float, float, float]:
+    """Three finite numbers."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise EmberError(f"{name} must be three numbers, got {value!r}") from None
+    if len(items) != 3:
+        raise EmberError(f"{name} must be three numbers, got {len(items)}")
+    return tuple(finite(f"{name}[{i}]", v) for i, v in enumerate(items))
+
+
+def unit_vec3(name: str, value: Any) -> tuple[float, float, float]:
+    """A non-zero 3-vector, returned normalised."""
+    x, y, z = vec3(name, value)
+    length = math.sqrt(x * x + y * y + z * z)
+    if length < 1e-12:
+        raise EmberError(f"{name} must not be the zero vector")
+    return (x / length, y / length, z / length)
+
+
+def scalar_or_vec3(name: str, value: Any) -> float | tuple[float, float, float]:
+    """A number or three numbers."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return finite(name, value)
+    return vec3(name, value)
+
+
+def dimension(value: float | tuple) -> int:
+    """1 for a number, 3 for a 3-vector."""
+    return 1 if isinstance(value, float) else 3

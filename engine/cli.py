@@ -1,0 +1,155 @@
+"""``ember``: argument parsing and error reporting only.
+
+Every problem with the user's input is an :class:`EmberError`, printed as one
+``error: ...`` line with exit code 2, checked before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from pathlib import Path
+
+from .errors import EmberError
+
+#: Largest image side accepted [px].
+MAX_SIDE = 16384
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in the engine's one-line form."""
+
+    def error(self, message: str):
+        raise EmberError(message)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> (1280, 720)."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.isdigit() for p in parts):
+        raise EmberError(f"size must look like WIDTHxHEIGHT, e.g. 1280x720; got {text!r}")
+    width, height = int(parts[0]), int(parts[1])
+    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
+        raise EmberError(f"size must be between 1x1 and {MAX_SIDE}x{MAX_SIDE}, got {text}")
+    return width, height
+
+
+def check_output_dir(path: Path) -> None:
+    """Fail unless ``path`` is, or can be created as, a writable folder; create nothing."""
+    if path.exists():
+        if not path.is_dir():
+            raise EmberError(f"output {path} exists and is not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise EmberError(f"output folder {path} is not writable")
+        return
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise EmberError(f"cannot create output folder {path}: {parent} is not writable")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ember", description="Render particle-effect presets to image sequences.")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    commands.add_parser("list", help="list the presets")
+    show = commands.add_parser("show", help="the stages a preset compiles and the attributes it allocates")
+    show.add_argument("preset")
+    show.add_argument("--arch", default="cpu")
+    render = commands.add_parser("render", help="render a preset to PNG frames")
+    render.add_argument("preset", help="a preset name (see `ember list`) or a path to an effect .py file")
+    render.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
+    render.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
+    render.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT in pixels (default 1280x720)")
+    render.add_argument("--seed", type=int, help="random seed (default: the preset's)")
+    render.add_argument("--out", help="output folder (default renders/PRESET)")
+    render.add_argument("--arch", default="auto", help="auto, cpu, gpu, cuda, vulkan or metal (default auto)")
+    render.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    render.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def _list() -> int:
+    from .discovery import describe, load_module, preset_names
+
+    names = preset_names()
+    width = max(map(len, names), default=0)
+    for name in names:
+        print(f"{name:<{width}}  {describe(load_module(name))}")
+    return 0
+
+
+def _show(args) -> int:
+    from . import runtime
+    from .build import build
+    from .discovery import load_scene
+
+    scene = load_scene(args.preset)
+    runtime.init(args.arch)
+    world = build(scene, 64, 36)
+    print(f"{scene.name}: {scene.description}")
+    print(f"capacity {scene.capacity} particles, {scene.fps:g} fps x {scene.substeps} substeps "
+          f"(dt = {scene.dt * 1e3:.3f} ms)")
+    print("\nstages compiled:")
+    for stage in world.stages():
+        print(f"  {stage}")
+    print("\nattributes allocated (bytes per particle):")
+    pool = world.pool
+    for name, attribute in pool.attributes.items():
+        print(f"  {name:<18} {attribute.bytes:3d}  {attribute.unit:<11} {attribute.purpose}")
+    for index in range(len(pool.trail_carry)):
+        print(f"  {'trail_carry' + str(index):<18} {4:3d}  {'particles':<11} fractional trail emission")
+    for name, attribute in pool.custom_attributes.items():
+        print(f"  {name:<18} {attribute.bytes:3d}  {'':<11} {attribute.purpose}")
+    print(f"  {'state, free list':<18} {5:3d}")
+    print(f"  total {pool.bytes_per_particle} bytes per particle, "
+          f"{pool.bytes_per_particle * scene.capacity / 2**20:.1f} MiB for the pool")
+    return 0
+
+
+def _render(args) -> int:
+    from . import runtime
+    from .build import build
+    from .discovery import load_scene
+    from .run import render_sequence
+
+    width, height = parse_size(args.size)
+    if args.frames is not None and args.frames <= 0:
+        raise EmberError(f"frames must be at least 1, got {args.frames}")
+    if args.fps is not None and not (0 < args.fps <= 1000):
+        raise EmberError(f"fps must be in (0, 1000], got {args.fps:g}")
+    if args.seed is not None and not (0 <= args.seed < 2**32):
+        raise EmberError(f"seed must be in [0, 2^32), got {args.seed}")
+    scene = load_scene(args.preset)
+    if args.fps is not None:
+        scene = dataclasses.replace(scene, fps=args.fps)
+    frames = args.frames if args.frames is not None else max(1, round(scene.duration * scene.fps))
+    out = Path(args.out) if args.out else Path("renders") / scene.name
+    check_output_dir(out)
+    backend = runtime.init(args.arch, threads=args.threads)
+    world = build(scene, width, height, seed=args.seed)
+    print(f"rendering {scene.name}: {frames} frames at {width}x{height} on {backend} into {out}/")
+    summary = render_sequence(world, frames, out, progress=not args.quiet)
+    for line in summary.lines():
+        print(line)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``ember`` console script; returns the exit code."""
+    try:
+        args = _parser().parse_args(argv)
+        handler = {"list": lambda a: _list(), "show": _show, "render": _render}[args.command]
+        return handler(args)
+    except EmberError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

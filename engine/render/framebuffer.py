@@ -1,0 +1,99 @@
+"""A fixed-point HDR framebuffer and its resolve to 8-bit sRGB.
+
+Light is accumulated as integers (``FIXED_ONE`` units per unit of linear
+radiance) with integer atomics: addition of integers is associative, so the
+frame is bit-identical whatever order threads add in (float atomics are not;
+``shared/NOTES.md``). The resolve adds the background, applies exposure and a
+filmic tone curve, encodes sRGB with a tiny deterministic dither against
+banding, and clears the accumulator, all in one launch.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from ..rng import mix32
+
+vec3 = ti.math.vec3
+
+#: Fixed-point units per unit of linear radiance: resolves 6e-5 (below the
+#: darkest 8-bit sRGB step, 3e-4) and holds up to 131071 before an i32 wraps.
+FIXED_ONE = 16384.0
+#: Largest single contribution, so no pixel can wrap (8000 sprites at the cap).
+MAX_CONTRIBUTION = 16.0
+
+
+@ti.func
+def aces_filmic(x: vec3) -> vec3:
+    """Narkowicz's fit of the ACES filmic curve (2015), input pre-scaled by 0.6."""
+    x *= 0.6
+    return ti.math.clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+#: Entries of the sRGB encoding table over linear [0, 1]; with linear
+#: interpolation the table is exact on the curve's linear toe and within 0.02
+#: of an 8-bit level elsewhere, and costs a fifth of three ``pow`` calls.
+SRGB_TABLE_SIZE = 4096
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 transfer function, linear [0, 1] to encoded [0, 1]."""
+    linear = np.clip(linear, 0.0, 1.0)
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1.0 / 2.4) - 0.055)
+
+
+@ti.data_oriented
+class Framebuffer:
+    """``height`` × ``width`` pixels; row 0 is the top of the image."""
+
+    def __init__(self, width: int, height: int):
+        self.width = width
+        self.height = height
+        self.accum = ti.Vector.field(3, ti.i32, shape=(height, width))
+        self.image = ti.Vector.field(3, ti.u8, shape=(height, width))
+        self.srgb_table = ti.field(ti.f32, SRGB_TABLE_SIZE + 1)
+        grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
+        self.srgb_table.from_numpy((255.0 * srgb_encode(grid)).astype(np.float32))
+        self.clear()
+
+    @ti.kernel
+    def clear(self):
+        for y, x in self.accum:
+            self.accum[y, x] = ti.Vector([0, 0, 0])
+
+    @ti.func
+    def add(self, y: ti.i32, x: ti.i32, light: vec3):
+        """Add linear radiance at pixel (y, x); outside the image it is dropped."""
+        if 0 <= x < self.width and 0 <= y < self.height:
+            units = ti.cast(ti.min(light, MAX_CONTRIBUTION) * FIXED_ONE + 0.5, ti.i32)
+            for c in ti.static(range(3)):
+                if units[c] > 0:
+                    ti.atomic_add(self.accum[y, x][c], units[c])
+
+    @ti.func
+    def _encode(self, c: vec3) -> vec3:
+        """Linear [0, 1] to 8-bit sRGB levels [0, 255] through the table."""
+        u = c * SRGB_TABLE_SIZE
+        out = vec3(0.0)
+        for k in ti.static(range(3)):
+            i = ti.min(ti.i32(u[k]), SRGB_TABLE_SIZE - 1)
+            f = u[k] - i
+            out[k] = self.srgb_table[i] * (1.0 - f) + self.srgb_table[i + 1] * f
+        return out
+
+    @ti.kernel
+    def resolve(self, bottom: vec3, top: vec3, exposure: ti.f32):
+        """Tone-map the accumulated light over a vertical background gradient, then clear."""
+        for y, x in self.accum:
+            t = 1.0 - (ti.f32(y) + 0.5) / self.height
+            background = bottom + (top - bottom) * t
+            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE + background
+            levels = self._encode(aces_filmic(light * exposure))
+            # Dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding.
+            noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
+            self.image[y, x] = ti.cast(ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0), ti.u8)
+            self.accum[y, x] = ti.Vector([0, 0, 0])
+
+    def to_numpy(self) -> np.ndarray:
+        """(height, width, 3) uint8 sRGB."""
+        return self.image.to_numpy()

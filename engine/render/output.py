@@ -1,0 +1,73 @@
+"""Writing frames: PNG files written whole or not at all, encoded off the main thread.
+
+A frame is encoded to ``frame_NNNN.png.tmp`` and renamed to its final name
+only when complete, so an interrupted render never leaves a truncated PNG.
+Encoding runs on a background thread (zlib releases the GIL), overlapping the
+next frame's simulation; at most ``depth`` frames wait in the queue.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+#: zlib level for PNGs: 1 encodes about 4x faster than the default 6 for
+#: about 10 % larger files on these mostly dark frames.
+PNG_COMPRESSION = 1
+
+
+def frame_path(directory: Path, index: int) -> Path:
+    """``directory/frame_0000.png`` for index 0."""
+    return directory / f"frame_{index:04d}.png"
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write (H, W, 3|4) uint8 ``image`` to ``path`` atomically."""
+    temporary = path.with_name(path.name + ".tmp")
+    Image.fromarray(image).save(temporary, format="PNG", compress_level=PNG_COMPRESSION)
+    os.replace(temporary, path)
+
+
+class FrameWriter:
+    """Writes numbered frames into ``directory`` on a background thread.
+
+    Use as a context manager; leaving it waits for every queued frame and
+    re-raises the first write error.
+    """
+
+    def __init__(self, directory: Path, depth: int = 4):
+        self.directory = Path(directory)
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="frame-writer", daemon=True)
+        self.written = 0
+
+    def __enter__(self) -> "FrameWriter":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None and exc[0] is None:
+            raise self._error
+
+    def put(self, index: int, image: np.ndarray) -> None:
+        """Queue frame ``index``; blocks while ``depth`` frames are waiting."""
+        if self._error is not None:
+            raise self._error
+        self._queue.put((index, image))
+
+    def _work(self) -> None:
+        while (item := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    write_png(frame_path(self.directory, item[0]), item[1])
+                    self.written += 1
+                except BaseException as error:  # reported on the main thread
+                    self._error = error

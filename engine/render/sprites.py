@@ -1,0 +1,148 @@
+"""Splatting camera-facing sprites and points, additively, into the framebuffer.
+
+A sprite of world radius r at view depth z covers r · focal / z pixels
+(perspective-correct size). Its footprint is the smooth compact kernel
+(1 − (d/r)²)², d the distance from the projected centre. Sprites smaller than
+a pixel are widened to one pixel and dimmed by (r / 1 px)², which keeps their
+total light and stops tiny sparks from flickering as they cross pixel
+centres. Points split one pixel's worth of light bilinearly over four pixels.
+
+The renderer reads particle fields and never writes them.
+"""
+
+
+from dataclasses import dataclass
+
+import taichi as ti
+
+from ..pool import ParticlePool, SlotState
+from .framebuffer import Framebuffer
+from .looks import Dot, Hidden, Sprite
+
+vec3 = ti.math.vec3
+
+#: Nearest depth drawn [m]; particles closer to the eye are skipped.
+NEAR = 0.05
+#: Largest projected sprite radius [px]; bounds the cost of a sprite at the lens.
+MAX_RADIUS = 64.0
+
+
+@dataclass
+class KindLook:
+    """What the renderer needs of one particle kind."""
+
+    look: object
+    color: tuple | None  # constant colour, or None to read the attribute
+    size: float | None  # constant radius [m], or None to read the attribute
+
+    def __post_init__(self):
+        # Compile-time flags for the draw kernel.
+        self.visible = not isinstance(self.look, Hidden)
+        self.is_sprite = isinstance(self.look, Sprite)
+        self.is_dot = isinstance(self.look, Dot)
+        self.has_constant_color = self.color is not None
+        self.has_constant_size = self.size is not None
+
+
+@ti.data_oriented
+class SpriteRenderer:
+    """Draws every visible kind of a pool into a :class:`Framebuffer`."""
+
+    def __init__(self, pool: ParticlePool, looks: list[KindLook], framebuffer: Framebuffer):
+        self.pool = pool
+        self.looks = looks
+        self.framebuffer = framebuffer
+
+    def stage_names(self) -> list[str]:
+        names = sorted({k.look.name for k in self.looks if k.visible})
+        return [f"render: {n}s (additive)" for n in names]
+
+    @ti.func
+    def _life_fraction(self, i: ti.i32) -> ti.f32:
+        a = 0.0
+        if ti.static(self.pool.has_age):
+            a = ti.math.clamp(self.pool.age[i] / ti.max(self.pool.lifespan[i], 1e-6), 0.0, 1.0)
+        return a
+
+    @ti.func
+    def _light(self, i: ti.i32, kind: ti.template(), a: ti.f32) -> vec3:
+        """The particle's emitted colour after fade and flash."""
+        color = vec3(0.0)
+        if ti.static(kind.has_constant_color):
+            color = vec3(kind.color)
+        else:
+            color = self.pool.color[i]
+        brightness = kind.look.intensity
+        if ti.static(kind.look.fade > 0.0):
+            brightness *= ti.pow(1.0 - a, kind.look.fade)
+        if ti.static(kind.look.flash > 0.0):
+            hot = ti.max(0.0, 1.0 - a / kind.look.flash)
+            color = color + (vec3(ti.max(color.max(), 1.0)) - color) * hot * hot
+        return color * brightness
+
+    @ti.func
+    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, radius: ti.f32, light: vec3):
+        fb = self.framebuffer
+        r = ti.max(radius, 1.0)
+        light *= (radius / r) ** 2
+        r = ti.min(r, MAX_RADIUS)
+        x0 = ti.max(ti.i32(ti.floor(cx - r)), 0)
+        x1 = ti.min(ti.i32(ti.ceil(cx + r)), fb.width - 1)
+        y0 = ti.max(ti.i32(ti.floor(cy - r)), 0)
+        y1 = ti.min(ti.i32(ti.ceil(cy + r)), fb.height - 1)
+        inv_r2 = 1.0 / (r * r)
+        for py in range(y0, y1 + 1):
+            for px in range(x0, x1 + 1):
+                dx = ti.f32(px) + 0.5 - cx
+                dy = ti.f32(py) + 0.5 - cy
+                q = 1.0 - (dx * dx + dy * dy) * inv_r2
+                if q > 0.0:
+                    fb.add(py, px, light * (q * q))
+
+    @ti.func
+    def _splat_dot(self, cx: ti.f32, cy: ti.f32, light: vec3):
+        fb = self.framebuffer
+        gx = cx - 0.5
+        gy = cy - 0.5
+        x0 = ti.i32(ti.floor(gx))
+        y0 = ti.i32(ti.floor(gy))
+        fx = gx - x0
+        fy = gy - y0
+        fb.add(y0, x0, light * ((1 - fx) * (1 - fy)))
+        fb.add(y0, x0 + 1, light * (fx * (1 - fy)))
+        fb.add(y0 + 1, x0, light * ((1 - fx) * fy))
+        fb.add(y0 + 1, x0 + 1, light * (fx * fy))
+
+    @ti.kernel
+    def draw(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+        """Accumulate every living, born, visible particle; ``focal`` in pixels."""
+        p = self.pool
+        fb = self.framebuffer
+        for i in range(p.capacity):
+            if p.state[i] == SlotState.ALIVE:
+                born = True
+                if ti.static(p.has_age):
+                    born = p.age[i] >= 0.0
+                d = p.position[i] - eye
+                z = d.dot(forward)
+                if born and z > NEAR:
+                    cx = 0.5 * fb.width + focal * d.dot(right) / z
+                    cy = 0.5 * fb.height - focal * d.dot(up) / z
+                    k = 0
+                    if ti.static(p.has_kind):
+                        k = ti.i32(p.kind[i])
+                    for kk, kind in ti.static(enumerate(self.looks)):
+                        if ti.static(kind.visible):
+                            if k == kk:
+                                a = self._life_fraction(i)
+                                light = self._light(i, kind, a)
+                                if ti.static(kind.is_sprite):
+                                    size = 0.0
+                                    if ti.static(kind.has_constant_size):
+                                        size = kind.size
+                                    else:
+                                        size = p.size[i]
+                                    size *= 1.0 - kind.look.shrink * a
+                                    self._splat_sprite(cx, cy, size * focal / z, light)
+                                elif ti.static(kind.is_dot):
+                                    self._splat_dot(cx, cy, light)

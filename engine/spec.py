@@ -1,0 +1,267 @@
+"""The scene as data: typed, frozen, validated specs with units.
+
+An effect module returns a :class:`Scene`. Nothing here touches Taichi
+fields; :func:`engine.build.build` turns a scene into fields and kernels once,
+and stepping never reads the spec again.
+
+Creation rules follow the seed: every attribute of a new particle comes from
+a distribution ("mean and variance, or min and max"), an emitter shape says
+where particles appear, and particles are born by rate, by bursts, when a
+parent dies or touches a collider (spawn rules), or from moving parents
+(trails). Destruction is by lifespan, by contact, or by leaving a kill box.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import checks
+from .collide import KillBox, Plane
+from .distributions import DISTRIBUTIONS, Constant, as_distribution
+from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
+from .errors import EmberError
+from .forces import Air, Drag, Gravity
+from .pool import CATALOG
+from .render.camera import Camera
+from .render.looks import Sprite, check_look
+
+SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)
+RESERVED_ATTRIBUTES = set(CATALOG) | {"state", "free_stack"}
+
+
+def _name(owner: str, value: str) -> str:
+    if not isinstance(value, str) or not value.isidentifier():
+        raise EmberError(f"{owner} name must be an identifier, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Burst:
+    """``count`` particles at once at ``time`` [s]."""
+
+    time: float
+    count: int
+
+    def __post_init__(self):
+        checks.non_negative("burst.time", self.time)
+        checks.count("burst.count", self.count)
+
+
+@dataclass(frozen=True)
+class Spawn:
+    """Children born where a parent dies or touches a collider (fireworks, splashes).
+
+    A child starts at the parent's position with ``inherit`` times its
+    velocity plus a draw from ``velocity`` [m/s].
+    """
+
+    kind: str
+    count: int
+    velocity: object = (0.0, 0.0, 0.0)
+    inherit: float = 1.0
+
+    def __post_init__(self):
+        checks.count("spawn.count", self.count)
+        object.__setattr__(self, "velocity", as_distribution("spawn.velocity", self.velocity, 3))
+        checks.finite("spawn.inherit", self.inherit)
+
+
+@dataclass(frozen=True)
+class Trail:
+    """An emitter riding on each living parent: ``rate`` children per second each.
+
+    Children appear along the parent's path over the last frame, with
+    ``inherit`` times its velocity plus a draw from ``velocity`` [m/s].
+    """
+
+    kind: str
+    rate: float
+    velocity: object = (0.0, 0.0, 0.0)
+    inherit: float = 0.0
+
+    def __post_init__(self):
+        checks.positive("trail.rate", self.rate)
+        object.__setattr__(self, "velocity", as_distribution("trail.velocity", self.velocity, 3))
+        checks.finite("trail.inherit", self.inherit)
+
+
+@dataclass(frozen=True)
+class Emitter:
+    """A source of new particles of one ``kind``.
+
+    Attributes:
+        shape: where they appear (see :mod:`engine.emit.shapes`).
+        velocity: their initial velocity distribution [m/s].
+        rate: particles per second, between ``start`` and ``stop`` [s];
+            fractional remainders carry over between frames.
+        bursts: extra particles at given times.
+    """
+
+    kind: str
+    shape: object = field(default_factory=Point)
+    velocity: object = (0.0, 0.0, 0.0)
+    rate: float = 0.0
+    start: float = 0.0
+    stop: float = math.inf
+    bursts: tuple[Burst, ...] = ()
+    name: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.shape, SHAPES):
+            raise EmberError(f"emitter shape must be one of {', '.join(s.__name__ for s in SHAPES)}, got {self.shape!r}")
+        object.__setattr__(self, "velocity", as_distribution("emitter.velocity", self.velocity, 3))
+        checks.non_negative("emitter.rate", self.rate)
+        checks.non_negative("emitter.start", self.start)
+        if not (self.stop == math.inf or checks.finite("emitter.stop", self.stop) >= self.start):
+            raise EmberError(f"emitter.stop must not be before emitter.start, got {self.stop:g} < {self.start:g}")
+        object.__setattr__(self, "bursts", tuple(self.bursts))
+        for burst in self.bursts:
+            if not isinstance(burst, Burst):
+                raise EmberError(f"emitter.bursts must hold Burst values, got {burst!r}")
+        if self.rate == 0 and not self.bursts:
+            raise EmberError(f"emitter of {self.kind!r} has neither a rate nor bursts")
+
+
+@dataclass(frozen=True)
+class ParticleKind:
+    """One kind of particle: its creation rule, physics and look.
+
+    Attributes:
+        name: referenced by emitters and spawn rules.
+        lifespan: seconds until it dies (``None``: it lives until killed).
+        mass: kg.
+        color: linear RGB, may exceed 1 (HDR).
+        size: sprite radius, m.
+        drag: aerodynamic drag (``None``: none).
+        collides: whether the scene's colliders act on it.
+        die_on_contact: it dies when it touches a collider.
+        on_death, on_contact: spawn rules run when it expires / touches.
+        trails: emitters riding on it.
+        look: how it is drawn (:mod:`engine.render.looks`).
+        rotation: initial orientation for rendering, rad (``None``: not kept).
+        attributes: extra named per-particle attributes and their initial
+            distributions (a number or three numbers each).
+    """
+
+    name: str
+    lifespan: object = None
+    mass: object = 1.0
+    color: object = (1.0, 1.0, 1.0)
+    size: object = 0.05
+    drag: Drag | None = None
+    collides: bool = True
+    die_on_contact: bool = False
+    on_death: tuple[Spawn, ...] = ()
+    on_contact: tuple[Spawn, ...] = ()
+    trails: tuple[Trail, ...] = ()
+    look: object = field(default_factory=Sprite)
+    rotation: object = None
+    attributes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        _name("particle kind", self.name)
+        if self.lifespan is not None:
+            object.__setattr__(self, "lifespan", as_distribution(f"{self.name}.lifespan", self.lifespan, 1))
+        object.__setattr__(self, "mass", as_distribution(f"{self.name}.mass", self.mass, 1))
+        object.__setattr__(self, "color", as_distribution(f"{self.name}.color", self.color, 3))
+        object.__setattr__(self, "size", as_distribution(f"{self.name}.size", self.size, 1))
+        if isinstance(self.mass, Constant) and self.mass.value <= 0:
+            raise EmberError(f"{self.name}.mass must be > 0, got {self.mass.value:g}")
+        if self.drag is not None and not isinstance(self.drag, Drag):
+            raise EmberError(f"{self.name}.drag must be a Drag, got {self.drag!r}")
+        for label in ("on_death", "on_contact", "trails"):
+            object.__setattr__(self, label, tuple(getattr(self, label)))
+        check_look(f"{self.name}.look", self.look)
+        if self.rotation is not None:
+            object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
+        extra = {}
+        for key, value in dict(self.attributes).items():
+            _name("attribute", key)
+            if key in RESERVED_ATTRIBUTES:
+                raise EmberError(f"{self.name}.attributes.{key} clashes with a built-in attribute")
+            extra[key] = value if isinstance(value, DISTRIBUTIONS) else Constant(value)
+        object.__setattr__(self, "attributes", extra)
+
+    @property
+    def spawn_rules(self) -> tuple:
+        """Every rule that creates children from this kind."""
+        return self.on_death + self.on_contact + self.trails
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete effect: particle kinds, emitters, forces, colliders and camera.
+
+    Attributes:
+        capacity: the pool's fixed number of slots.
+        fps: frames per second of the output; substeps per frame give dt =
+            1 / (fps · substeps) [s].
+        duration: default length [s]; ``ember render`` renders
+            ``round(duration · fps)`` frames unless told otherwise.
+        bounds: particles leaving this box die.
+        background: linear RGB behind the particles (at the bottom of the
+            frame when ``background_top`` makes it a vertical gradient).
+        exposure: multiplies the light before tone mapping.
+    """
+
+    name: str
+    description: str
+    kinds: tuple[ParticleKind, ...]
+    emitters: tuple[Emitter, ...]
+    capacity: int = 100_000
+    gravity: object = field(default_factory=Gravity)
+    air: Air = field(default_factory=Air)
+    colliders: tuple[Plane, ...] = ()
+    bounds: KillBox | None = None
+    fps: float = 30.0
+    substeps: int = 4
+    duration: float = 5.0
+    camera: Camera = field(default_factory=Camera)
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    background_top: tuple[float, float, float] | None = None
+    exposure: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        _name("scene", self.name)
+        checks.count("capacity", self.capacity, minimum=1)
+        checks.positive("fps", self.fps)
+        checks.count("substeps", self.substeps, minimum=1)
+        checks.positive("duration", self.duration)
+        checks.positive("exposure", self.exposure)
+        checks.count("seed", self.seed)
+        if not isinstance(self.gravity, Gravity):
+            object.__setattr__(self, "gravity", Gravity(self.gravity))
+        object.__setattr__(self, "background", checks.vec3("background", self.background))
+        if self.background_top is not None:
+            object.__setattr__(self, "background_top", checks.vec3("background_top", self.background_top))
+        for label in ("kinds", "emitters", "colliders"):
+            object.__setattr__(self, label, tuple(getattr(self, label)))
+        names = [k.name for k in self.kinds]
+        if not names:
+            raise EmberError(f"scene {self.name!r} has no particle kinds")
+        if len(set(names)) != len(names):
+            raise EmberError(f"scene {self.name!r} names a particle kind twice")
+        for emitter in self.emitters:
+            self._check_kind("emitter", emitter.kind)
+        for kind in self.kinds:
+            for rule in kind.spawn_rules:
+                self._check_kind(f"{kind.name} spawn rule", rule.kind)
+        for collider in self.colliders:
+            if not isinstance(collider, Plane):
+                raise EmberError(f"colliders must be Plane values, got {collider!r}")
+
+    def _check_kind(self, owner: str, name: str) -> None:
+        known = [k.name for k in self.kinds]
+        if name not in known:
+            raise EmberError(f"{owner} refers to unknown particle kind {name!r}; known: {', '.join(known)}")
+
+    def kind_index(self, name: str) -> int:
+        """Position of the kind called ``name`` in :attr:`kinds`."""
+        return [k.name for k in self.kinds].index(name)
+
+    @property
+    def dt(self) -> float:
+        """The integration step [s]."""
+        return 1.0 / (self.fps * self.substeps)

@@ -1,0 +1,26 @@
+"""Test set-up: Taichi starts once per session, on the CPU, so results are comparable."""
+
+import pytest
+
+import engine
+
+
+def pytest_configure(config):
+    engine.init("cpu")
+
+
+@pytest.fixture
+def alive():
+    """Arrays of the living particles of a world, by attribute name."""
+
+    def read(world, *names):
+        mask = world.pool.live_mask()
+        out = []
+        for name in names:
+            field = getattr(world.pool, name, None)
+            if field is None:
+                field = world.pool.custom[name]
+            out.append(field.to_numpy()[mask])
+        return out if len(out) > 1 else out[0]
+
+    return read
