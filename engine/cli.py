@@ -131,7 +131,10 @@ def _render(args) -> int:
     backend = runtime.init(args.arch, threads=args.threads)
     world = build(scene, width, height, seed=args.seed)
     print(f"rendering {scene.name}: {frames} frames at {width}x{height} on {backend} into {out}/")
-    summary = render_sequence(world, frames, out, progress=not args.quiet)
+    try:
+        summary = render_sequence(world, frames, out, progress=not args.quiet)
+    except OSError as error:
+        raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
     for line in summary.lines():
         print(line)
     return 0

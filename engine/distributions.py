@@ -363,8 +363,7 @@ class Directional:
     def __post_init__(self):
         if not hasattr(self.direction, "direction_sampler"):
             raise EmberError(f"Directional.direction must be OnSphere, InCone or AlongNormal, got {self.direction!r}")
-        if getattr(self.speed, "dim", None) != 1:
-            raise EmberError(f"Directional.speed must be a scalar distribution, got {self.speed!r}")
+        object.__setattr__(self, "speed", as_distribution("Directional.speed", self.speed, 1))
 
     @property
     def dim(self) -> int:

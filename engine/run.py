@@ -25,10 +25,15 @@ class RenderSummary:
     first_frame_seconds: float = 0.0
 
     def lines(self) -> list[str]:
-        median = lambda xs: sorted(xs)[len(xs) // 2] if xs else 0.0  # noqa: E731
+        def median(values):
+            # The first frame compiles the kernels; it is reported on its own.
+            steady = sorted(values[1:] or values)
+            return steady[len(steady) // 2] if steady else 0.0
+
         s = self.stats
         return [
-            f"frames        {self.frames} in {self.wall_seconds:.2f} s ({self.frames / max(self.wall_seconds, 1e-9):.1f} fps)",
+            f"frames        {self.frames} in {self.wall_seconds:.2f} s ({self.frames / max(self.wall_seconds, 1e-9):.1f} fps), "
+            f"first frame after {self.first_frame_seconds:.2f} s",
             f"per frame     simulate {median(self.simulate_ms):.2f} ms, render {median(self.render_ms):.2f} ms (medians)",
             f"particles     peak {s.get('peak_alive', 0)} live, {s.get('spawned', 0)} spawned, "
             f"{s.get('dropped', 0)} dropped spawns, {s.get('nonfinite', 0)} non-finite",
@@ -78,6 +83,8 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
             writer.put(index, image)
             summary.simulate_ms.append(1e3 * (t1 - t0))
             summary.render_ms.append(1e3 * (t2 - t1))
+            if index == 0:
+                summary.first_frame_seconds = t2 - start
             if bar:
                 bar.update(index + 1, world.pool.alive_count())
     if bar:

@@ -30,6 +30,7 @@ def _choose_arch(arch: str):
     if arch == "cpu":
         return ti.cpu
     wanted = [p for p in _GPU_PROBES if arch in ("auto", "gpu", p[0])]
+    ti.set_logging_level(ti.ERROR)  # a missing driver is an answer here, not a warning
     for _name, taichi_arch, available in wanted:
         if available():
             return taichi_arch

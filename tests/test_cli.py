@@ -1,0 +1,107 @@
+"""The command line: listing, showing, rendering, and one-line errors for bad input."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from engine.cli import main
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_list_names_every_preset_with_a_description():
+    result = run_cli("list")
+    assert result.returncode == 0
+    lines = dict(line.split(None, 1) for line in result.stdout.strip().splitlines())
+    assert "fireworks" in lines and "fountain" in lines
+    assert all(len(text) > 20 for text in lines.values())
+
+
+def test_show_lists_stages_and_attributes_with_bytes():
+    result = run_cli("show", "fireworks")
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "spawn on death" in out and "render: sprites" in out
+    assert "spring" not in out and "collide" not in out, "fireworks compile no springs and no colliders"
+    assert "bytes per particle" in out and "position" in out
+
+
+def test_render_writes_numbered_frames_and_a_summary(tmp_path):
+    out = tmp_path / "frames"
+    result = run_cli("render", "fountain", "--frames", "3", "--size", "64x36", "--arch", "cpu", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    for word in ("frames", "simulate", "render", "peak", "dropped"):
+        assert word in result.stdout
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    path = tmp_path / "locked"
+    path.mkdir()
+    path.chmod(0o500)
+    yield path
+    path.chmod(0o700)
+
+
+BAD_INPUTS = [
+    (["render", "nonesuch"], "unknown preset 'nonesuch'"),
+    (["render", "fireworks", "--frames", "0"], "frames must be at least 1"),
+    (["render", "fireworks", "--frames", "-3"], "frames must be at least 1"),
+    (["render", "fireworks", "--frames", "many"], "invalid int value"),
+    (["render", "fireworks", "--size", "1280"], "size must look like WIDTHxHEIGHT"),
+    (["render", "fireworks", "--size", "12x-4"], "size must look like WIDTHxHEIGHT"),
+    (["render", "fireworks", "--size", "0x10"], "size must be between"),
+    (["render", "fireworks", "--fps", "0"], "fps must be in"),
+    (["render", "fireworks", "--seed", "-1"], "seed must be in"),
+    (["render", "fireworks", "--arch", "tpu"], "unknown arch 'tpu'"),
+    (["render", "./missing_effect.py"], "no effect file"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD_INPUTS)
+def test_bad_input_is_one_line_and_exit_code_2_and_writes_nothing(args, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err
+    assert err.count("\n") == 1, "one line"
+    assert list(tmp_path.iterdir()) == [], "nothing written"
+
+
+def test_unwritable_output_folder(read_only_dir, capsys):
+    if os.geteuid() == 0:
+        pytest.skip("root may write anywhere")
+    assert main(["render", "fireworks", "--out", str(read_only_dir / "sub")]) == 2
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_output_folder_the_system_refuses():
+    """/proc refuses new folders even to root: the failure comes from mkdir itself."""
+    result = run_cli("render", "fountain", "--frames", "1", "--size", "32x18", "--arch", "cpu",
+                     "--out", "/proc/ember-frames")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_output_that_is_a_file(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("")
+    assert main(["render", "fireworks", "--out", str(target)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert main(["render", "fireworks", "--out", str(target / "below")]) == 2
+    assert "cannot create output folder" in capsys.readouterr().err
+
+
+def test_errors_reach_the_shell_without_a_traceback(tmp_path):
+    result = run_cli("render", "fireworks", "--size", "big", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr == "error: size must look like WIDTHxHEIGHT, e.g. 1280x720; got 'big'\n"
+    assert "Traceback" not in result.stdout + result.stderr
+    assert list(tmp_path.iterdir()) == []
