@@ -20,20 +20,20 @@ def scene() -> Scene:
         lifespan=Uniform(1.4, 2.4),
         mass=0.002,
         color=Choice(PALETTE, shared=True),
-        size=Uniform(0.07, 0.11),
+        size=Uniform(0.14, 0.2),
         # A 5 mm burning star: terminal speed of a few m/s, so shells slow and droop.
         drag=Drag(coefficient=0.47, area=8e-5),
-        look=Sprite(intensity=5.0, fade=1.3, flash=0.15),
-        trails=(Trail("ember", rate=30.0, velocity=Gaussian((0.0, 0.0, 0.0), 0.2)),),
+        look=Sprite(intensity=4.0, fade=1.2, flash=0.15, shrink=0.4),
+        trails=(Trail("ember", rate=22.0, velocity=Gaussian((0.0, 0.0, 0.0), 0.2)),),
     )
     ember = ParticleKind(
         "ember",
         lifespan=Uniform(0.4, 0.9),
         mass=0.001,
         color=(1.0, 0.5, 0.16),
-        size=0.05,
+        size=0.07,
         drag=Drag(coefficient=1.0, area=1e-4),
-        look=Sprite(intensity=1.2, fade=2.0),
+        look=Sprite(intensity=0.6, fade=2.0),
     )
     rocket = ParticleKind(
         "rocket",

@@ -38,7 +38,7 @@ def plan_attributes(scene: Scene) -> dict[str, Attribute]:
     needed = ["position", "velocity", "mass"]
     if len(kinds) > 1:
         needed.append("kind")
-    if any(k.lifespan is not None for k in kinds):
+    if any(k.lifespan is not None or k.trails for k in kinds):  # trails count by age
         needed += ["age", "lifespan"]
     if any(constant_or_none(k.color) is None for k in visible):
         needed.append("color")
@@ -70,7 +70,7 @@ def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:
 def estimate_bytes(scene: Scene, width: int, height: int) -> int:
     """Device memory the scene will allocate, before allocating it."""
     per_particle = 5 + sum(a.bytes for a in plan_attributes(scene).values())
-    per_particle += 4 * sum(len(k.trails) for k in scene.kinds)
+    per_particle += CATALOG["trail_emitted"].bytes * sum(len(k.trails) for k in scene.kinds)
     per_particle += sum(a.bytes for a in plan_custom_attributes(scene).values())
     return scene.capacity * per_particle + width * height * FRAMEBUFFER_BYTES_PER_PIXEL
 
@@ -93,8 +93,8 @@ class World:
         self.frame = 0
         self.integrator = INTEGRATORS[integrator]()
         attributes = plan_attributes(scene)
-        trail_count = sum(len(k.trails) for k in scene.kinds)
         custom = plan_custom_attributes(scene)
+        trail_count = sum(len(k.trails) for k in scene.kinds)
         self.pool = ParticlePool(scene.capacity, attributes, trail_count, custom)
         self.seed = ti.field(ti.u32, ())
         self.seed[None] = np.uint32(scene.seed if seed is None else seed)
@@ -126,7 +126,7 @@ class World:
                           sample_velocity=emitter.velocity.sampler(3, streams, f"{label}.velocity"))
             if emitter.rate > 0:
                 events.append(EmissionEvent(f"{label}, {emitter.rate:g}/s", rate=emitter.rate,
-                                            start=emitter.start, stop=emitter.stop,
+                                            start=emitter.start, stop=min(emitter.stop, 3.0e38),
                                             stream=streams.take(1), **common))
             for burst in emitter.bursts:
                 events.append(EmissionEvent(f"{label}, {burst.count} at {burst.time:g} s",
@@ -135,7 +135,7 @@ class World:
         return events
 
     def _rules(self, streams: StreamAllocator, initializers: list) -> list[list[ChildRule]]:
-        carries = iter(self.pool.trail_carry)
+        counters = iter(self.pool.trail_emitted)
         rules_by_kind = []
         for kind in self.scene.kinds:
             rules = []
@@ -145,7 +145,7 @@ class World:
                                       rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity"),
                                       rule.inherit)
                     if trigger == "trail":
-                        child.rate, child.carry, child.stream = rule.rate, next(carries), streams.take(1)
+                        child.rate, child.emitted, child.stream = rule.rate, next(counters), streams.take(1)
                     else:
                         child.count = rule.count
                     rules.append(child)
@@ -176,9 +176,10 @@ class World:
 
     def step(self) -> None:
         """Advance one frame: create and destroy, then move through the substeps."""
-        self.lifecycle.run(self.frame, self.time, self.frame_dt)
+        next_time = (self.frame + 1) * self.frame_dt
+        self.lifecycle.run(self.frame, self.time, next_time)
         self.solver.advance(self.time)
-        self.time = (self.frame + 1) * self.frame_dt
+        self.time = next_time
         self.frame += 1
         self.peak_alive = max(self.peak_alive, self.pool.alive_count())
 

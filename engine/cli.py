@@ -99,8 +99,8 @@ def _show(args) -> int:
     pool = world.pool
     for name, attribute in pool.attributes.items():
         print(f"  {name:<18} {attribute.bytes:3d}  {attribute.unit:<11} {attribute.purpose}")
-    for index in range(len(pool.trail_carry)):
-        print(f"  {'trail_carry' + str(index):<18} {4:3d}  {'particles':<11} fractional trail emission")
+    for index in range(len(pool.trail_emitted)):
+        print(f"  {'trail_emitted' + str(index):<18} {4:3d}  {'particles':<11} children its trail has emitted")
     for name, attribute in pool.custom_attributes.items():
         print(f"  {name:<18} {attribute.bytes:3d}  {'':<11} {attribute.purpose}")
     print(f"  {'state, free list':<18} {5:3d}")

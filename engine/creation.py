@@ -35,8 +35,8 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
     sample_rotation = kind.rotation.sampler(1, streams, f"{kind.name}.rotation") if kind.rotation else None
     custom = [(pool.custom[name], dist.dim, dist.sampler(dist.dim, streams, f"{kind.name}.{name}"))
               for name, dist in kind.attributes.items()]
-    trail_carries = list(pool.trail_carry)
     has_lifespan, has_rotation = sample_lifespan is not None, sample_rotation is not None
+    trail_counters = list(pool.trail_emitted)
     p = pool
 
     @ti.func
@@ -70,8 +70,8 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
             p.serial[slot] = own
         if ti.static(p.has_contact):
             p.contact[slot] = ti.u8(0)
-        for carry in ti.static(trail_carries):
-            carry[slot] = 0.0
+        for emitted in ti.static(trail_counters):
+            emitted[slot] = 0
         for target, dim, sample in ti.static(custom):
             if ti.static(dim == 1):
                 target[slot] = sample(seed, own, event)

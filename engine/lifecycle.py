@@ -43,6 +43,9 @@ vec3 = ti.math.vec3
 #: and 6; 256 keeps the serial scan over blocks short even at 10^6 slots.
 BLOCK = 256
 
+#: "Never stops": a finite stand-in for infinity, which fast math may not honour.
+_NEVER = 3.0e38
+
 #: Event keys of emitter events live in the top half of the u32 range so they
 #: never collide with a parent's serial.
 _EMITTER_KEY_BASE = 0x80000000
@@ -59,7 +62,7 @@ class EmissionEvent:
     sample_velocity: object  # sample(seed, own, event, normal) -> v
     rate: float = 0.0
     start: float = 0.0
-    stop: float = math.inf
+    stop: float = _NEVER
     burst_time: float = -1.0
     burst_frame: int = -1  # the frame whose interval holds burst_time (decided in float64)
     burst_count: int = 0
@@ -80,8 +83,8 @@ class ChildRule:
     inherit: float
     count: int = 0  # death and contact
     rate: float = 0.0  # trail, children per second
-    carry: object = None  # trail: (capacity,) f32 field
     stream: int = 0
+    emitted: object = None  # trail: (capacity,) i32 field, children so far
 
     def __post_init__(self):
         # Compile-time flags (Taichi scope compares no strings).
@@ -112,7 +115,6 @@ class Lifecycle:
         # Children each slot asked for in phase 2; only scenes with spawn rules.
         self.request_count = ti.field(ti.i32, pool.capacity) if self.has_particle_requests else None
         self.event_first = ti.field(ti.i32, len(events) + 1)
-        self.event_carry = ti.field(ti.f32, max(1, len(events)))
         # [0] requests this frame, [1] free-stack top before, [2] quiet deaths, [3] parent deaths.
         self.frame_totals = ti.field(ti.i32, 4)
 
@@ -146,7 +148,12 @@ class Lifecycle:
 
     @ti.func
     def _trail_count(self, rule: ti.template(), i: ti.i32, frame_dt: ti.f32) -> ti.i32:
-        return ti.i32(ti.floor(rule.carry[i] + rule.rate * frame_dt))
+        """Children due from a trail: floor(rate · age) less those already emitted.
+
+        An integer count against the age keeps fractions of a child per frame
+        and never drifts: a parent of age T has emitted exactly floor(rate · T).
+        """
+        return ti.max(ti.i32(ti.floor(rule.rate * self.pool.age[i])) - rule.emitted[i], 0)
 
     @ti.func
     def _request_count(self, i: ti.i32, frame_dt: ti.f32) -> ti.i32:
@@ -179,9 +186,10 @@ class Lifecycle:
 
     @ti.func
     def _requests_of(self, i: ti.i32) -> ti.i32:
+        """Children slot ``i`` asked for in phase 2 (0 in scenes without spawn rules)."""
         n = 0
         if ti.static(self.has_particle_requests):
-            n = self.request_count[i]
+            n = ti.max(self.request_count[i], 0)
         return n
 
     @ti.func
@@ -210,7 +218,7 @@ class Lifecycle:
                     if ti.static(rule.is_trail):
                         if state == SlotState.ALIVE and self._born(i):
                             n = self._trail_count(rule, i, frame_dt)
-                            rule.carry[i] += rule.rate * frame_dt - ti.f32(n)
+                            rule.emitted[i] += n
                             start = x
                             if ti.static(p.has_previous_position):
                                 start = p.previous_position[i]
@@ -274,21 +282,25 @@ class Lifecycle:
     # -- the kernel ---------------------------------------------------------
 
     @ti.kernel
-    def run(self, frame: ti.i32, t0: ti.f32, frame_dt: ti.f32):
-        """Create and destroy for frame ``frame``, the interval [t0, t0 + frame_dt) [s]."""
+    def run(self, frame: ti.i32, t0: ti.f32, t1: ti.f32):
+        """Create and destroy for frame ``frame``, the interval [t0, t1) [s].
+
+        The caller passes each frame boundary as the same float32 value on
+        both sides (t1 of one frame is t0 of the next), so emission totals
+        telescope exactly.
+        """
         p = self.pool
+        frame_dt = t1 - t0
         # 1. Emitter events due in this interval (serial, one iteration).
         for _ in range(1):
             total = 0
             for ev, event in ti.static(enumerate(self.events)):
                 self.event_first[ev] = total
                 if ti.static(event.is_rate):
-                    overlap = ti.min(t0 + frame_dt, event.stop) - ti.max(t0, event.start)
-                    if overlap > 0.0:
-                        c = self.event_carry[ev] + event.rate * overlap
-                        n = ti.i32(ti.floor(c))
-                        self.event_carry[ev] = c - ti.f32(n)
-                        total += n
+                    # floor(rate x time emitting so far), differenced: exact totals, no drift.
+                    before = ti.math.clamp(t0, event.start, event.stop) - event.start
+                    after = ti.math.clamp(t1, event.start, event.stop) - event.start
+                    total += ti.i32(ti.floor(event.rate * after) - ti.floor(event.rate * before))
                 else:
                     if frame == event.burst_frame:
                         total += event.burst_count
@@ -304,7 +316,8 @@ class Lifecycle:
                 n = 0
                 if ti.static(self.has_particle_requests):
                     n = self._request_count(i, frame_dt)
-                    self.request_count[i] = n
+                    # -1 marks a slot phase 6 must skip: free now, or refilled later this frame.
+                    self.request_count[i] = n if p.state[i] != SlotState.FREE else -1
                 requests += n
                 if p.state[i] > SlotState.ALIVE:
                     if n > 0:
@@ -341,19 +354,22 @@ class Lifecycle:
                 if p.state[i] > SlotState.ALIVE and self._requests_of(i) == 0:
                     p.free_stack[o] = i
                     p.state[i] = ti.u8(SlotState.FREE)
+                    if ti.static(self.has_particle_requests):
+                        self.request_count[i] = -1
                     o += 1
         # 5. Emitter spawns.
         top = top_before + self.frame_totals[2]
         serial_base = ti.u32(p.counters[Counter.SERIAL])
         for j in range(self.event_first[self.event_count]):
             self._spawn_from_emitter(j, top, serial_base, t0, frame_dt)
-        # 6. Children of particles, in slot order. Only slots counted in
-        #    phase 2 spawn: particles born in phase 5 wait for the next frame.
+        # 6. Children of particles, in slot order. Only slots occupied in
+        #    phase 2 take part;
+        #    particles born in this pass wait for the next frame.
         if ti.static(self.has_particle_requests):
             for b in range(self.block_count):
                 j = self.block_requests[b]
                 for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                    if self.request_count[i] > 0:
+                    if self.request_count[i] >= 0:
                         j += self._spawn_children(i, j, top, serial_base, frame_dt)
         # 7. Release the parents, after every child has read its parent.
         requests = self.frame_totals[0]

@@ -69,7 +69,7 @@ CATALOG: dict[str, Attribute] = {
     "previous_position": Attribute(3, ti.f32, "m", "position at the start of the frame (trails)"),
     "serial": Attribute(1, ti.u32, "", "spawn serial: the key of its children's random draws"),
     "contact": Attribute(1, ti.u8, "", "touched a collider this frame (spawn on contact)"),
-    "trail_carry": Attribute(1, ti.f32, "particles", "fractional trail emission carried over"),
+    "trail_emitted": Attribute(1, ti.i32, "particles", "children a trail has emitted (one per trail rule)"),
 }
 
 #: Book-keeping every pool has: the slot state and the free stack.
@@ -82,7 +82,7 @@ class ParticlePool:
 
     Attributes are Taichi fields named as in :data:`CATALOG` (``pool.position``
     is a (capacity,) vec3 field), or ``None`` when the scene does not use them;
-    ``pool.custom[name]`` holds a scene's own attributes. ``pool.trail_carry``
+    ``pool.custom[name]`` holds a scene's own attributes; ``pool.trail_emitted``
     is a list with one field per trail rule.
     """
 
@@ -91,12 +91,12 @@ class ParticlePool:
         self.capacity = capacity
         self.attributes = dict(attributes)
         for name in CATALOG:
-            if name == "trail_carry":
+            if name == "trail_emitted":
                 continue
             setattr(self, name, self._allocate(attributes[name]) if name in attributes else None)
             # Compile-time flags for kernels: ``if ti.static(pool.has_age):``.
             setattr(self, f"has_{name}", name in attributes)
-        self.trail_carry = [self._allocate(CATALOG["trail_carry"]) for _ in range(trail_count)]
+        self.trail_emitted = [self._allocate(CATALOG["trail_emitted"]) for _ in range(trail_count)]
         self.custom = {name: self._allocate(a) for name, a in (custom or {}).items()}
         self.custom_attributes = dict(custom or {})
         self.state = ti.field(ti.u8, capacity)
@@ -114,7 +114,7 @@ class ParticlePool:
     def bytes_per_particle(self) -> int:
         """Bytes of device memory per slot, over every allocated attribute."""
         total = BOOKKEEPING_BYTES + sum(a.bytes for a in self.attributes.values())
-        total += CATALOG["trail_carry"].bytes * len(self.trail_carry)
+        total += CATALOG["trail_emitted"].bytes * len(self.trail_emitted)
         return total + sum(a.bytes for a in self.custom_attributes.values())
 
     @ti.kernel

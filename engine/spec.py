@@ -93,8 +93,9 @@ class Emitter:
     Attributes:
         shape: where they appear (see :mod:`engine.emit.shapes`).
         velocity: their initial velocity distribution [m/s].
-        rate: particles per second, between ``start`` and ``stop`` [s];
-            fractional remainders carry over between frames.
+        rate: particles per second, between ``start`` and ``stop`` [s]; the
+            running total is floor(rate x time emitting), so fractions
+            carry over and nothing drifts.
         bursts: extra particles at given times.
     """
 
