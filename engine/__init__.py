@@ -6,18 +6,22 @@ Call :func:`init` before :func:`build`; importing this package starts nothing.
 """
 
 from .build import World, build
-from .collide import KillBox, Plane
+from .collide import BoxCollider, KillBox, Plane, SphereCollider
 from .distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import Air, Drag, Gravity
 from .render import Camera, Dot, Hidden, Sprite
+from .render.looks import Ball, Checker, Floor, Light, Solid, Stripes, Surface, Tube
 from .runtime import init
 from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
+from .springs import Keyframes, Oscillation, Pin, SpringLayer, SpringNetwork, cloth_grid, grid_index, rope, soft_lattice
 
 __all__ = [
-    "Air", "AlongNormal", "Burst", "Camera", "Choice", "Constant", "Directional", "Disk", "Dot", "Drag",
-    "EmberError", "Emitter", "Gaussian", "Gravity", "Hidden", "InCone", "KillBox", "MeshSurface",
-    "OnSphere", "ParticleKind", "Plane", "Point", "Points", "Scene", "Segment", "Spawn", "Sphere",
-    "Sprite", "Trail", "Uniform", "World", "build", "init",
+    "Air", "AlongNormal", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
+    "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
+    "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
+    "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
+    "Stripes", "Surface", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
+    "soft_lattice",
 ]

@@ -21,11 +21,13 @@ from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
 from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .render.framebuffer import Framebuffer
+from .render.geometry import GeometryRenderer
 from .render.looks import Hidden, Sprite
 from .render.sprites import KindLook, SpriteRenderer
 from .rng import StreamAllocator
 from .solver import KindMotion, Solver
 from .spec import Scene
+from .springs.stage import NetworkStage
 
 #: Rough per-pixel cost of the framebuffer (i32 RGB accumulator + u8 RGB image).
 FRAMEBUFFER_BYTES_PER_PIXEL = 12 + 3
@@ -106,16 +108,46 @@ class World:
             if missing:
                 kind = _with_attributes(kind, missing)
             initializers.append(compile_initializer(kind, index, self.pool, streams, self.seed))
+        self.networks = self._networks(initializers)
         self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
                                    self._rules(streams, initializers))
-        self.solver = Solver(self.pool, [self._motion(k) for k in scene.kinds], scene.substeps, scene.dt,
-                             scene.bounds.outside_func() if scene.bounds else None)
-        self.framebuffer = Framebuffer(width, height)
+        network_kinds = scene.network_kinds
+        self.solver = Solver(self.pool, [None if k.name in network_kinds else self._motion(k) for k in scene.kinds],
+                             scene.substeps, scene.dt, scene.bounds.outside_func() if scene.bounds else None)
+        has_geometry = (scene.floor is not None or bool(scene.props)
+                        or any(not isinstance(n.look, Hidden) for n in scene.networks))
+        self.framebuffer = Framebuffer(width, height, geometry=has_geometry)
+        self.geometry = None
+        if has_geometry:
+            offsets = self.networks.offsets if self.networks is not None else [0]
+            self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
+                                             floor=scene.floor, balls=scene.props)
         looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
-        self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer)
-        self.peak_alive = 0
+        self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer, self.geometry)
+        self.peak_alive = self.pool.alive_count()
 
     # -- compile --------------------------------------------------------------
+
+    def _networks(self, initializers: list) -> NetworkStage | None:
+        """Reserve the first slots for spring-network nodes and place them."""
+        scene = self.scene
+        if not scene.networks:
+            return None
+        kinds = [scene.kinds[scene.kind_index(n.kind)] for n in scene.networks]
+        node_kinds = np.concatenate([np.full(n.node_count, scene.kind_index(n.kind)) for n in scene.networks])
+        collides = np.concatenate([np.full(n.node_count, k.collides) for n, k in zip(scene.networks, kinds)])
+        node_drag = None
+        if any(k.drag is not None for k in kinds):
+            node_drag = np.concatenate([np.full(n.node_count, k.drag.factor(scene.air) if k.drag else 0.0)
+                                        for n, k in zip(scene.networks, kinds)])
+        colliders = [c.collide_func() for c in scene.colliders]
+        stage = NetworkStage(self.pool, scene.networks, [scene.kind_index(n.kind) for n in scene.networks],
+                             scene.gravity.acceleration, scene.air, colliders, collides, node_drag,
+                             scene.substeps, scene.dt)
+        self.pool.reset(stage.node_count)
+        stage.place_nodes({scene.kind_index(n.kind): initializers[scene.kind_index(n.kind)] for n in scene.networks},
+                          node_kinds)
+        return stage
 
     def _events(self, streams: StreamAllocator, initializers: list) -> list[EmissionEvent]:
         events = []
@@ -172,13 +204,20 @@ class World:
 
     def stages(self) -> list[str]:
         """Every stage the scene's kernels contain, in execution order."""
-        return self.lifecycle.stage_names() + self.solver.stage_names() + self.renderer.stage_names()
+        names = self.lifecycle.stage_names() + self.solver.stage_names()
+        if self.networks is not None:
+            names += self.networks.stage_names()
+        if self.geometry is not None:
+            names += self.geometry.stage_names()
+        return names + self.renderer.stage_names()
 
     def step(self) -> None:
         """Advance one frame: create and destroy, then move through the substeps."""
         next_time = (self.frame + 1) * self.frame_dt
         self.lifecycle.run(self.frame, self.time, next_time)
         self.solver.advance(self.time)
+        if self.networks is not None:
+            self.networks.advance(self.time)
         self.time = next_time
         self.frame += 1
         self.peak_alive = max(self.peak_alive, self.pool.alive_count())
@@ -186,8 +225,10 @@ class World:
     def render(self, camera=None) -> np.ndarray:
         """The current frame as (height, width, 3) uint8 sRGB."""
         basis = (camera or self.scene.camera).basis(self.width, self.height)
-        self.renderer.draw(*(ti.math.vec3(*basis[k]) for k in ("eye", "right", "up", "forward")),
-                           basis["focal"])
+        view = [ti.math.vec3(*basis[k]) for k in ("eye", "right", "up", "forward")] + [basis["focal"]]
+        if self.geometry is not None:
+            self.geometry.draw(*view)
+        self.renderer.draw(*view)
         bottom = self.scene.background
         top = self.scene.background_top or bottom
         self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure)
@@ -204,6 +245,10 @@ class World:
             "dropped": int(counters[Counter.DROPPED]),
             "nonfinite": int(counters[Counter.NONFINITE]),
         }
+
+    def max_spring_stretch(self) -> float:
+        """Largest relative extension of any spring now (0 without networks)."""
+        return self.networks.max_stretch() if self.networks is not None else 0.0
 
 
 def _with_attributes(kind, extra: dict):

@@ -319,7 +319,7 @@ class Lifecycle:
                     # -1 marks a slot phase 6 must skip: free now, or refilled later this frame.
                     self.request_count[i] = n if p.state[i] != SlotState.FREE else -1
                 requests += n
-                if p.state[i] > SlotState.ALIVE:
+                if p.state[i] > SlotState.ALIVE and i >= p.reserved:
                     if n > 0:
                         parents += 1
                     else:
@@ -351,7 +351,7 @@ class Lifecycle:
         for b in range(self.block_count):
             o = top_before + self.block_quiet[b]
             for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                if p.state[i] > SlotState.ALIVE and self._requests_of(i) == 0:
+                if p.state[i] > SlotState.ALIVE and self._requests_of(i) == 0 and i >= p.reserved:
                     p.free_stack[o] = i
                     p.state[i] = ti.u8(SlotState.FREE)
                     if ti.static(self.has_particle_requests):
@@ -377,7 +377,7 @@ class Lifecycle:
         for b in range(self.block_count):
             o = top - granted + self.block_parents[b]
             for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                if p.state[i] > SlotState.ALIVE:
+                if p.state[i] > SlotState.ALIVE and i >= p.reserved:
                     p.free_stack[o] = i
                     p.state[i] = ti.u8(SlotState.FREE)
                     o += 1

@@ -103,7 +103,8 @@ class ParticlePool:
         self.free_stack = ti.field(ti.i32, capacity)
         self.free_top = ti.field(ti.i32, ())
         self.counters = ti.field(ti.i64, len(Counter))
-        self.reset()
+        self.reserved = 0
+        self.reset(0)
 
     def _allocate(self, attribute: Attribute):
         if attribute.dim == 1:
@@ -117,15 +118,20 @@ class ParticlePool:
         total += CATALOG["trail_emitted"].bytes * len(self.trail_emitted)
         return total + sum(a.bytes for a in self.custom_attributes.values())
 
+    def reset(self, reserved: int = 0) -> None:
+        """Every slot free but the first ``reserved`` (spring-network nodes, never released)."""
+        self.reserved = reserved
+        self._reset(reserved)
+
     @ti.kernel
-    def reset(self):
-        """Every slot free; the stack pops slot 0 first."""
+    def _reset(self, reserved: ti.i32):
         for i in range(self.capacity):
             self.state[i] = ti.u8(SlotState.FREE)
-            self.free_stack[i] = self.capacity - 1 - i
+        for k in range(self.capacity - reserved):  # the stack pops slot `reserved` first
+            self.free_stack[k] = self.capacity - 1 - k
         for c in range(self.counters.shape[0]):
             self.counters[c] = 0
-        self.free_top[None] = self.capacity
+        self.free_top[None] = self.capacity - reserved
 
     def alive_count(self) -> int:
         """Slots not on the free stack."""
@@ -147,6 +153,7 @@ class ParticlePool:
         assert len(np.unique(stack)) == top, "a slot is on the free stack twice"
         assert (state[stack] == SlotState.FREE).all(), "a slot on the free stack is not free"
         assert (state == SlotState.FREE).sum() == top, "a free slot is missing from the free stack"
+        assert (stack >= self.reserved).all(), "a reserved network slot is on the free stack"
 
     def live_mask(self) -> np.ndarray:
         """(capacity,) bool: slots holding a living particle."""

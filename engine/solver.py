@@ -34,9 +34,13 @@ class KindMotion:
 
 @ti.data_oriented
 class Solver:
-    """Advances living particles by ``substeps`` steps of ``dt`` [s]."""
+    """Advances living particles by ``substeps`` steps of ``dt`` [s].
 
-    def __init__(self, pool: ParticlePool, kinds: list[KindMotion], substeps: int, dt: float,
+    ``kinds`` holds a :class:`KindMotion` per particle kind, or ``None`` for
+    kinds that move elsewhere (spring-network nodes).
+    """
+
+    def __init__(self, pool: ParticlePool, kinds: list, substeps: int, dt: float,
                  outside=None):
         self.pool = pool
         self.kinds = kinds
@@ -44,11 +48,13 @@ class Solver:
         self.dt = dt
         self.outside = outside
         self.has_bounds = outside is not None
+        self.moving = [(k, motion) for k, motion in enumerate(kinds) if motion is not None]
 
     def stage_names(self) -> list[str]:
         names = []
         for kind in self.kinds:
-            names += [f"{kind.name}: {s}" for s in kind.stage_names]
+            if kind is not None:
+                names += [f"{kind.name}: {s}" for s in kind.stage_names]
         if self.pool.age is not None:
             names.append("kill: lifespan")
         if self.outside is not None:
@@ -102,15 +108,19 @@ class Solver:
             p.contact[i] = ti.u8(touched)
         p.state[i] = ti.u8(fate)
 
-    @ti.kernel
-    def advance(self, t0: ti.f32):
+    def advance(self, t0: float) -> None:
         """One frame from time ``t0`` [s]: ``substeps`` × (forces, integrate, collide, age)."""
+        if self.moving:
+            self._advance_all(t0)
+
+    @ti.kernel
+    def _advance_all(self, t0: ti.f32):
         p = self.pool
         for i in range(p.capacity):
             if p.state[i] == SlotState.ALIVE:
                 k = 0
                 if ti.static(p.has_kind):
                     k = ti.i32(p.kind[i])
-                for kk, motion in ti.static(enumerate(self.kinds)):
+                for kk, motion in ti.static(self.moving):
                     if k == kk:
                         self._advance(i, motion, t0)

@@ -17,14 +17,15 @@ import math
 from dataclasses import dataclass, field
 
 from . import checks
-from .collide import KillBox, Plane
+from .collide import COLLIDERS, KillBox, Plane
 from .distributions import DISTRIBUTIONS, Constant, as_distribution
 from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import Air, Drag, Gravity
 from .pool import CATALOG
 from .render.camera import Camera
-from .render.looks import Sprite, check_look
+from .render.looks import NETWORK_LOOKS, Ball, Floor, Hidden, Light, Sprite, Surface, Tube, check_look
+from .springs.network import SpringNetwork
 
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)
 RESERVED_ATTRIBUTES = set(CATALOG) | {"state", "free_stack"}
@@ -200,10 +201,16 @@ class Scene:
             1 / (fps · substeps) [s].
         duration: default length [s]; ``ember render`` renders
             ``round(duration · fps)`` frames unless told otherwise.
+        networks: spring networks (cloth, ropes, soft solids); their nodes are
+            particles of their kind, placed at the start and never released.
         bounds: particles leaving this box die.
         background: linear RGB behind the particles (at the bottom of the
             frame when ``background_top`` makes it a vertical gradient).
         exposure: multiplies the light before tone mapping.
+        light: the directional light that shades geometry.
+        floor: a ground drawn under the scene (drawing only: collisions come
+            from ``colliders``).
+        props: shapes drawn in the scene (:class:`Ball`), drawing only.
     """
 
     name: str
@@ -213,7 +220,8 @@ class Scene:
     capacity: int = 100_000
     gravity: object = field(default_factory=Gravity)
     air: Air = field(default_factory=Air)
-    colliders: tuple[Plane, ...] = ()
+    colliders: tuple = ()
+    networks: tuple = ()
     bounds: KillBox | None = None
     fps: float = 30.0
     substeps: int = 4
@@ -222,6 +230,9 @@ class Scene:
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     background_top: tuple[float, float, float] | None = None
     exposure: float = 1.0
+    light: Light = field(default_factory=Light)
+    floor: Floor | None = None
+    props: tuple = ()
     seed: int = 0
 
     def __post_init__(self):
@@ -237,7 +248,7 @@ class Scene:
         object.__setattr__(self, "background", checks.vec3("background", self.background))
         if self.background_top is not None:
             object.__setattr__(self, "background_top", checks.vec3("background_top", self.background_top))
-        for label in ("kinds", "emitters", "colliders"):
+        for label in ("kinds", "emitters", "colliders", "networks", "props"):
             object.__setattr__(self, label, tuple(getattr(self, label)))
         names = [k.name for k in self.kinds]
         if not names:
@@ -249,9 +260,41 @@ class Scene:
         for kind in self.kinds:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
+        self._check_networks()
+        for prop in self.props:
+            if not isinstance(prop, Ball):
+                raise EmberError(f"props must hold Ball values, got {prop!r}")
         for collider in self.colliders:
-            if not isinstance(collider, Plane):
-                raise EmberError(f"colliders must be Plane values, got {collider!r}")
+            if not isinstance(collider, COLLIDERS):
+                raise EmberError(f"colliders must be one of {', '.join(c.__name__ for c in COLLIDERS)}, "
+                                 f"got {collider!r}")
+
+    def _check_networks(self) -> None:
+        network_kinds = set()
+        for network in self.networks:
+            if not isinstance(network, SpringNetwork):
+                raise EmberError(f"networks must hold SpringNetwork values, got {type(network).__name__}")
+            self._check_kind(f"network {network.name!r}", network.kind)
+            network_kinds.add(network.kind)
+            if network.look is None:
+                object.__setattr__(network, "look", Surface() if len(network.triangles) else Tube())
+            if not isinstance(network.look, NETWORK_LOOKS):
+                raise EmberError(f"network {network.name!r} look must be Surface, Tube or Hidden")
+        for kind in self.kinds:
+            if kind.name in network_kinds and kind.lifespan is not None:
+                raise EmberError(f"particle kind {kind.name!r} belongs to a spring network and cannot have a lifespan")
+        sources = [e.kind for e in self.emitters] + [r.kind for k in self.kinds for r in k.spawn_rules]
+        for name in sources:
+            if name in network_kinds:
+                raise EmberError(f"particle kind {name!r} belongs to a spring network; emit another kind instead")
+        nodes = sum(n.node_count for n in self.networks)
+        if nodes > self.capacity:
+            raise EmberError(f"the networks have {nodes} nodes but capacity is {self.capacity}")
+
+    @property
+    def network_kinds(self) -> set[str]:
+        """Names of the kinds whose particles are spring-network nodes."""
+        return {n.kind for n in self.networks}
 
     def _check_kind(self, owner: str, name: str) -> None:
         known = [k.name for k in self.kinds]

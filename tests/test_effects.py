@@ -10,31 +10,43 @@ from engine.render.looks import Hidden
 from engine.run import render_sequence
 
 WIDTH, HEIGHT = 128, 72
+#: How far [px] drawn light may land from a projected particle or node: the
+#: largest sprite, tube or triangle of the presets at this size.
+REACH = 4
 
 
-def visible_projection_mask(world, radius_px: int) -> np.ndarray:
-    """Pixels within ``radius_px`` of a living, born, visible particle's projection."""
+def drawn_positions(world) -> np.ndarray:
+    """World positions of everything drawn: visible, born particles and nodes of visible networks."""
     pool, scene = world.pool, world.scene
-    live = pool.live_mask()
+    keep = pool.live_mask()
     if pool.age is not None:
-        live &= pool.age.to_numpy() >= 0
-    if pool.kind is not None:
-        hidden = [i for i, k in enumerate(scene.kinds) if isinstance(k.look, Hidden)]
-        live &= ~np.isin(pool.kind.to_numpy(), hidden)
-    pixels, depth = scene.camera.project(pool.position.to_numpy()[live], WIDTH, HEIGHT)
+        keep &= pool.age.to_numpy() >= 0
+    kinds = pool.kind.to_numpy() if pool.kind is not None else np.zeros(pool.capacity, int)
+    hidden = [i for i, k in enumerate(scene.kinds) if isinstance(k.look, Hidden)]
+    sprites = keep & ~np.isin(kinds, hidden)
+    if world.networks is not None:
+        for network, offset in zip(scene.networks, world.networks.offsets):
+            if not isinstance(network.look, Hidden):
+                sprites[offset:offset + network.node_count] = keep[offset:offset + network.node_count]
+    return pool.position.to_numpy()[sprites]
+
+
+def near_mask(world, positions) -> np.ndarray:
+    """Pixels within REACH of a projected position."""
+    pixels, depth = world.scene.camera.project(positions, WIDTH, HEIGHT)
     pixels = pixels[depth > 0].astype(int)
-    mask = np.zeros((HEIGHT, WIDTH), bool)
     inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < WIDTH) & (pixels[:, 1] >= 0) & (pixels[:, 1] < HEIGHT)
+    mask = np.zeros((HEIGHT, WIDTH), bool)
     mask[pixels[inside, 1], pixels[inside, 0]] = True
     grown = mask.copy()
-    for dy in range(-radius_px, radius_px + 1):
-        for dx in range(-radius_px, radius_px + 1):
+    for dy in range(-REACH, REACH + 1):
+        for dx in range(-REACH, REACH + 1):
             grown |= np.roll(np.roll(mask, dy, axis=0), dx, axis=1)
     return grown
 
 
 def test_discovery_finds_the_presets():
-    assert {"fireworks", "fountain"} <= set(preset_names())
+    assert {"fireworks", "fountain", "cloth", "rope", "flag"} <= set(preset_names())
 
 
 @pytest.mark.parametrize("name", preset_names())
@@ -51,11 +63,19 @@ def test_preset_renders_frames_that_show_its_particles(name, tmp_path):
     last = [np.asarray(Image.open(f)).astype(int) for f in files[-3:]]
     for image in last:
         assert image.shape == (HEIGHT, WIDTH, 3)
-        assert image.max() >= 120, "the frame is all but blank"
+        assert image.std() > 3, "the frame is all but uniform"
     assert all(np.abs(a - b).sum() > 0 for a, b in zip(last, last[1:])), "frames do not change"
 
-    # Bright pixels lie where living particles project (within the largest sprite footprint).
-    luma = last[-1].mean(axis=2)
-    bright = luma > luma.max() * 0.5
-    near = visible_projection_mask(world, radius_px=4)
-    assert bright.sum() > 0 and (bright & near).sum() / bright.sum() > 0.98
+    # What changes from one frame to the next is where the particles were or are.
+    before = drawn_positions(world)
+    world.step()
+    after_image = world.render().astype(int)
+    changed = np.abs(after_image - last[-1]).max(axis=2) > 24
+    near = near_mask(world, before) | near_mask(world, drawn_positions(world))
+    assert changed.sum() > 0, "nothing moved"
+    assert (changed & near).sum() / changed.sum() > 0.98
+
+    if world.geometry is None:  # additive scenes: the bright pixels are particles
+        luma = last[-1].mean(axis=2)
+        bright = luma > max(luma.max() * 0.5, 40)
+        assert bright.sum() > 0 and (bright & near_mask(world, before)).sum() / bright.sum() > 0.98

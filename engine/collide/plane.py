@@ -1,21 +1,11 @@
-"""A static plane collider with elasticity and friction (seed, "Collisions & Impulse").
-
-For a particle below the plane moving into it (v_close = v · n < 0) the
-normal impulse is j = −(1 + e) m v_close n, so the normal velocity becomes
-−e v_close. Friction is Coulomb-limited: the tangential impulse opposes the
-sliding velocity and is at most μ |j|, so a fast slide slows by
-μ (1 + e) |v_close| and a slow one stops. The position is mirrored back
-above the plane scaled by e: a full mirror at e = 1 (the seed's
-``r.y = y0 − r.y``), a projection onto the plane at e = 0, so the correction
-never adds energy.
-"""
-
+"""A static plane collider with elasticity and friction (response: :mod:`.response`)."""
 
 from dataclasses import dataclass
 
 import taichi as ti
 
 from .. import checks
+from .response import respond
 
 vec3 = ti.math.vec3
 
@@ -53,16 +43,6 @@ class Plane:
             hit = 0
             if depth < 0.0:
                 hit = 1
-                x -= (1.0 + e) * depth * n
-                v_close = v.dot(n)
-                if v_close < 0.0:
-                    v_normal = v_close * n
-                    v_tangent = v - v_normal
-                    slide = v_tangent.norm()
-                    # Coulomb: tangential impulse at most mu * |j| = mu (1 + e) m |v_close|.
-                    keep = 0.0
-                    if slide > 0.0:
-                        keep = ti.max(0.0, 1.0 - mu * (1.0 + e) * (-v_close) / slide)
-                    v = v_tangent * keep - e * v_normal
+                x, v = respond(x, v, n, depth, e, mu)
             return x, v, hit
         return collide

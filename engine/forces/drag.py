@@ -1,9 +1,9 @@
-"""Aerodynamic drag on a particle (seed, "Aerodynamic Drag").
+"""Aerodynamic drag on a particle (seed, "Aerodynamic Drag"), and the air it moves through.
 
     f_aero = ½ ρ |v|² c_d a e,   e = −v / |v|
 
-with v the velocity relative to the air (the wind). Written as an
-acceleration, dv/dt = −k |v| v with k = ½ ρ c_d a / m [1/m].
+with v the velocity relative to the air. Written as an acceleration,
+dv/dt = −k |v| v with k = ½ ρ c_d a / m [1/m].
 
 Integrated explicitly, the step v −= k |v| v dt reverses the velocity once
 k |v| dt > 1 and diverges past 2 (``shared/NOTES.md``). Along a fixed
@@ -12,7 +12,7 @@ engine applies drag as that exact sub-step: it only ever shrinks the relative
 speed, for any |v|·dt.
 """
 
-
+import math
 from dataclasses import dataclass
 
 import taichi as ti
@@ -24,19 +24,51 @@ vec3 = ti.math.vec3
 
 @dataclass(frozen=True)
 class Air:
-    """The medium particles move through.
+    """The medium particles and cloth move through (the seed's air-velocity field).
 
     Attributes:
         density: ρ [kg/m³] (air at sea level: 1.2; water: 1000).
-        wind: the air's velocity [m/s]; drag acts on the velocity relative to it.
+        wind: mean air velocity [m/s].
+        gust: relative strength of gusts, 0 for steady wind; gusts are two
+            travelling sine waves along the wind, plus a smaller lift.
+        gust_period: seconds between gust peaks.
+        gust_length: metres between gust fronts.
     """
 
     density: float = 1.2
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust: float = 0.0
+    gust_period: float = 2.0
+    gust_length: float = 6.0
 
     def __post_init__(self):
         object.__setattr__(self, "density", checks.non_negative("air.density", self.density))
         object.__setattr__(self, "wind", checks.vec3("air.wind", self.wind))
+        object.__setattr__(self, "gust", checks.non_negative("air.gust", self.gust))
+        object.__setattr__(self, "gust_period", checks.positive("air.gust_period", self.gust_period))
+        object.__setattr__(self, "gust_length", checks.positive("air.gust_length", self.gust_length))
+
+    @property
+    def steady(self) -> bool:
+        return self.gust == 0.0
+
+    def wind_func(self):
+        """``wind_at(x, t) -> vec3`` [m/s]: the air velocity at position x [m], time t [s]."""
+        wind, gust = self.wind, self.gust
+        speed = math.sqrt(sum(w * w for w in wind))
+        along = tuple(w / speed for w in wind) if speed > 0 else (1.0, 0.0, 0.0)
+        omega, wavenumber = 2.0 * math.pi / self.gust_period, 2.0 * math.pi / self.gust_length
+
+        @ti.func
+        def wind_at(x: vec3, t: ti.f32) -> vec3:
+            w = vec3(wind)
+            if ti.static(gust > 0.0):
+                s = x.dot(vec3(along)) * wavenumber
+                pulse = 0.6 * ti.sin(omega * t - s) + 0.4 * ti.sin(2.17 * omega * t - 1.61 * s + 1.3)
+                lift = ti.sin(1.37 * omega * t - 0.7 * s + x.z * wavenumber + 0.4)
+                w = w * (1.0 + gust * pulse) + vec3(0.0, 0.3 * gust * speed * lift, 0.0)
+            return w
+        return wind_at
 
 
 @dataclass(frozen=True)
@@ -58,23 +90,23 @@ class Drag:
         return 0.5 * air.density * self.coefficient * self.area
 
     def exact_update_func(self, air: Air):
-        """``relax(v, m, dt) -> v``: the exact quadratic-drag sub-step [m/s]."""
-        factor, wind = self.factor(air), air.wind
+        """``relax(x, v, m, t, dt) -> v``: the exact quadratic-drag sub-step [m/s]."""
+        factor, wind_at = self.factor(air), air.wind_func()
 
         @ti.func
-        def relax(v: vec3, m: ti.f32, dt: ti.f32) -> vec3:
-            relative = v - vec3(wind)
-            speed = relative.norm()
+        def relax(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> vec3:
+            wind = wind_at(x, t)
+            relative = v - wind
             # v_rel / (1 + k |v_rel| dt): exact along the direction, never reverses.
-            return vec3(wind) + relative / (1.0 + (factor / m) * speed * dt)
+            return wind + relative / (1.0 + (factor / m) * relative.norm() * dt)
         return relax
 
     def acceleration_func(self, air: Air):
         """``accelerate(x, v, m, t) -> vec3`` [m/s²], the explicit form."""
-        factor, wind = self.factor(air), air.wind
+        factor, wind_at = self.factor(air), air.wind_func()
 
         @ti.func
         def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
-            relative = v - vec3(wind)
+            relative = v - wind_at(x, t)
             return -(factor / m) * relative.norm() * relative
         return accelerate

@@ -29,7 +29,7 @@ class SymplecticEuler:
 
         Args:
             accelerations: ``accelerate(x, v, m, t) -> vec3`` functions, summed.
-            relaxations: ``relax(v, m, dt) -> vec3`` exact velocity sub-steps
+            relaxations: ``relax(x, v, m, t, dt) -> vec3`` exact velocity sub-steps
                 (drag), applied in order after the kick.
 
         Returns:
@@ -43,7 +43,7 @@ class SymplecticEuler:
                 a += accelerate(x, v, m, t)
             v += a * dt
             for relax in ti.static(relaxations):
-                v = relax(v, m, dt)
+                v = relax(x, v, m, t, dt)
             x += v * dt
             return x, v
         return step

@@ -46,10 +46,16 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
 class Framebuffer:
     """``height`` × ``width`` pixels; row 0 is the top of the image."""
 
-    def __init__(self, width: int, height: int):
+    def __init__(self, width: int, height: int, geometry: bool = False):
         self.width = width
         self.height = height
+        self.has_geometry = geometry
         self.accum = ti.Vector.field(3, ti.i32, shape=(height, width))
+        if geometry:
+            # The opaque layer (:mod:`engine.render.geometry`): colour premultiplied
+            # by coverage, and the share of each pixel it covers.
+            self.geometry_color = ti.Vector.field(3, ti.f32, shape=(height, width))
+            self.geometry_coverage = ti.field(ti.f32, shape=(height, width))
         self.image = ti.Vector.field(3, ti.u8, shape=(height, width))
         self.srgb_table = ti.field(ti.f32, SRGB_TABLE_SIZE + 1)
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
@@ -83,11 +89,16 @@ class Framebuffer:
 
     @ti.kernel
     def resolve(self, bottom: vec3, top: vec3, exposure: ti.f32):
-        """Tone-map the accumulated light over a vertical background gradient, then clear."""
+        """Tone-map the light (and the opaque layer) over a vertical background gradient, then clear."""
         for y, x in self.accum:
             t = 1.0 - (ti.f32(y) + 0.5) / self.height
             background = bottom + (top - bottom) * t
-            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE + background
+            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
+            if ti.static(self.has_geometry):
+                cover = self.geometry_coverage[y, x]
+                light += self.geometry_color[y, x] + background * (1.0 - cover)
+            else:
+                light += background
             levels = self._encode(aces_filmic(light * exposure))
             # Dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding.
             noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5

@@ -8,7 +8,7 @@ white-hot to the particle's own colour (sparks, embers).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .. import checks
 from ..errors import EmberError
@@ -70,3 +70,133 @@ LOOKS = (Sprite, Dot, Hidden)
 def check_look(name: str, look) -> None:
     if not isinstance(look, LOOKS):
         raise EmberError(f"{name} must be one of {', '.join(c.__name__ for c in LOOKS)}, got {look!r}")
+
+
+# --- looks of spring networks: drawn as geometry through the depth buffer ---
+
+
+@dataclass(frozen=True)
+class Solid:
+    """One colour (linear RGB albedo)."""
+
+    color: tuple[float, float, float] = (0.8, 0.8, 0.8)
+
+    def __post_init__(self):
+        object.__setattr__(self, "color", checks.vec3("Solid.color", self.color))
+
+
+@dataclass(frozen=True)
+class Checker:
+    """A checkerboard over the uv square: ``squares`` = (across u, across v)."""
+
+    colors: tuple = ((0.85, 0.85, 0.85), (0.15, 0.2, 0.45))
+    squares: tuple[int, int] = (8, 8)
+
+    def __post_init__(self):
+        if len(self.colors) != 2:
+            raise EmberError("Checker.colors must hold two colours")
+        object.__setattr__(self, "colors", tuple(checks.vec3("Checker.colors", c) for c in self.colors))
+        object.__setattr__(self, "squares", tuple(checks.count("Checker.squares", int(n), 1) for n in self.squares))
+
+
+@dataclass(frozen=True)
+class Stripes:
+    """Bands of ``colors`` in turn, ``count`` of them across u or v (a flag)."""
+
+    colors: tuple
+    count: int = 3
+    along: str = "v"
+
+    def __post_init__(self):
+        if not self.colors:
+            raise EmberError("Stripes.colors must not be empty")
+        object.__setattr__(self, "colors", tuple(checks.vec3("Stripes.colors", c) for c in self.colors))
+        checks.count("Stripes.count", self.count, minimum=1)
+        if self.along not in ("u", "v"):
+            raise EmberError(f"Stripes.along must be 'u' or 'v', got {self.along!r}")
+
+
+PATTERNS = (Solid, Checker, Stripes)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A network's triangles, two-sided diffuse under the scene's light, coloured by ``pattern``."""
+
+    pattern: object = field(default_factory=Solid)
+
+    def __post_init__(self):
+        if not isinstance(self.pattern, PATTERNS):
+            raise EmberError(f"Surface.pattern must be one of {', '.join(p.__name__ for p in PATTERNS)}")
+
+    name = "surface"
+
+
+@dataclass(frozen=True)
+class Tube:
+    """A network's segments as shaded tubes of ``radius`` [m] (ropes)."""
+
+    radius: float = 0.02
+    color: tuple[float, float, float] = (0.6, 0.45, 0.3)
+
+    def __post_init__(self):
+        checks.positive("Tube.radius", self.radius)
+        object.__setattr__(self, "color", checks.vec3("Tube.color", self.color))
+
+    name = "tube"
+
+
+@dataclass(frozen=True)
+class Light:
+    """The scene's directional light for geometry: ``direction`` points toward the light."""
+
+    direction: tuple[float, float, float] = (0.4, 1.0, 0.6)
+    intensity: float = 1.0
+    ambient: float = 0.25
+
+    def __post_init__(self):
+        object.__setattr__(self, "direction", checks.unit_vec3("light.direction", self.direction))
+        checks.non_negative("light.intensity", self.intensity)
+        checks.unit_interval("light.ambient", self.ambient)
+
+
+NETWORK_LOOKS = (Surface, Tube, Hidden)
+
+
+@dataclass(frozen=True)
+class Floor:
+    """A ground plane drawn at ``height`` [m], patterned in world units, fading out by ``extent`` [m].
+
+    ``tile`` is the world size [m] of one unit of pattern uv (a Checker's
+    square is tile / squares).
+    """
+
+    height: float = 0.0
+    pattern: object = field(default_factory=lambda: Checker(((0.3, 0.3, 0.32), (0.22, 0.22, 0.24)), (2, 2)))
+    tile: float = 2.0
+    extent: float = 25.0
+
+    def __post_init__(self):
+        checks.finite("floor.height", self.height)
+        if not isinstance(self.pattern, PATTERNS):
+            raise EmberError(f"Floor.pattern must be one of {', '.join(p.__name__ for p in PATTERNS)}")
+        checks.positive("floor.tile", self.tile)
+        checks.positive("floor.extent", self.extent)
+
+
+@dataclass(frozen=True)
+class Ball:
+    """A sphere drawn in the scene (a prop: drawing only; collisions come from colliders).
+
+    The pattern's uv is longitude and latitude, each over [0, 1].
+    """
+
+    center: tuple[float, float, float]
+    radius: float
+    pattern: object = field(default_factory=lambda: Solid((0.7, 0.7, 0.72)))
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", checks.vec3("ball.center", self.center))
+        checks.positive("ball.radius", self.radius)
+        if not isinstance(self.pattern, PATTERNS):
+            raise EmberError(f"Ball.pattern must be one of {', '.join(p.__name__ for p in PATTERNS)}")

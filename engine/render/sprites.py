@@ -48,10 +48,13 @@ class KindLook:
 class SpriteRenderer:
     """Draws every visible kind of a pool into a :class:`Framebuffer`."""
 
-    def __init__(self, pool: ParticlePool, looks: list[KindLook], framebuffer: Framebuffer):
+    def __init__(self, pool: ParticlePool, looks: list[KindLook], framebuffer: Framebuffer, geometry=None):
         self.pool = pool
         self.looks = looks
         self.framebuffer = framebuffer
+        # Opaque geometry to depth-test against (a GeometryRenderer), or None.
+        self.geometry = geometry
+        self.has_geometry = geometry is not None
 
     def stage_names(self) -> list[str]:
         names = sorted({k.look.name for k in self.looks if k.visible})
@@ -81,7 +84,16 @@ class SpriteRenderer:
         return color * brightness
 
     @ti.func
-    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, radius: ti.f32, light: vec3):
+    def _add(self, y: ti.i32, x: ti.i32, depth: ti.f32, light: vec3):
+        """Add light at a pixel, hidden where opaque geometry is nearer than ``depth``."""
+        fb = self.framebuffer
+        if ti.static(self.has_geometry):
+            if 0 <= x < fb.width and 0 <= y < fb.height:
+                light *= self.geometry.visible_fraction(y, x, depth)
+        fb.add(y, x, light)
+
+    @ti.func
+    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, radius: ti.f32, light: vec3):
         fb = self.framebuffer
         r = ti.max(radius, 1.0)
         light *= (radius / r) ** 2
@@ -97,21 +109,20 @@ class SpriteRenderer:
                 dy = ti.f32(py) + 0.5 - cy
                 q = 1.0 - (dx * dx + dy * dy) * inv_r2
                 if q > 0.0:
-                    fb.add(py, px, light * (q * q))
+                    self._add(py, px, depth, light * (q * q))
 
     @ti.func
-    def _splat_dot(self, cx: ti.f32, cy: ti.f32, light: vec3):
-        fb = self.framebuffer
+    def _splat_dot(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, light: vec3):
         gx = cx - 0.5
         gy = cy - 0.5
         x0 = ti.i32(ti.floor(gx))
         y0 = ti.i32(ti.floor(gy))
         fx = gx - x0
         fy = gy - y0
-        fb.add(y0, x0, light * ((1 - fx) * (1 - fy)))
-        fb.add(y0, x0 + 1, light * (fx * (1 - fy)))
-        fb.add(y0 + 1, x0, light * ((1 - fx) * fy))
-        fb.add(y0 + 1, x0 + 1, light * (fx * fy))
+        self._add(y0, x0, depth, light * ((1 - fx) * (1 - fy)))
+        self._add(y0, x0 + 1, depth, light * (fx * (1 - fy)))
+        self._add(y0 + 1, x0, depth, light * ((1 - fx) * fy))
+        self._add(y0 + 1, x0 + 1, depth, light * (fx * fy))
 
     @ti.kernel
     def draw(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
@@ -143,6 +154,6 @@ class SpriteRenderer:
                                     else:
                                         size = p.size[i]
                                     size *= 1.0 - kind.look.shrink * a
-                                    self._splat_sprite(cx, cy, size * focal / z, light)
+                                    self._splat_sprite(cx, cy, z, size * focal / z, light)
                                 elif ti.static(kind.is_dot):
-                                    self._splat_dot(cx, cy, light)
+                                    self._splat_dot(cx, cy, z, light)

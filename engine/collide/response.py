@@ -1,0 +1,34 @@
+"""The contact response shared by every collider (seed, "Collisions & Impulse").
+
+A particle found ``depth`` < 0 inside a static collider with outward unit
+normal ``n``: if it moves into the surface (v_close = v · n < 0) the normal
+impulse j = −(1 + e) m v_close n turns the normal velocity into −e v_close.
+Friction is Coulomb-limited: the tangential impulse opposes the slide and is
+at most μ |j|, so a fast slide slows by μ (1 + e) |v_close| and a slow one
+stops. The position is mirrored back out scaled by e: a full mirror at e = 1
+(the seed's ``r.y = y0 − r.y``), a projection onto the surface at e = 0, so
+the correction never adds energy.
+"""
+
+import taichi as ti
+
+vec3 = ti.math.vec3
+
+
+@ti.func
+def respond(x: vec3, v: vec3, n: vec3, depth: ti.f32, e: ti.f32, mu: ti.f32):
+    """Resolve a contact of penetration ``depth`` [m] (negative inside) along ``n``.
+
+    Returns ``(x, v)`` after the push-out and the impulse.
+    """
+    x -= (1.0 + e) * depth * n
+    v_close = v.dot(n)
+    if v_close < 0.0:
+        v_normal = v_close * n
+        v_tangent = v - v_normal
+        slide = v_tangent.norm()
+        keep = 0.0
+        if slide > 0.0:
+            keep = ti.max(0.0, 1.0 - mu * (1.0 + e) * (-v_close) / slide)
+        v = v_tangent * keep - e * v_normal
+    return x, v

@@ -1,0 +1,413 @@
+"""Opaque geometry: spring-network surfaces and tubes through a depth buffer.
+
+Rasterisation writes a *visibility buffer*: each (supersampled) pixel keeps
+the 64-bit minimum of ``depth_bits << 32 | primitive``, by integer atomic
+min. Positive float32 depths order like their bit patterns, so the nearest
+primitive wins, and ties go to the lower primitive id: the result does not
+depend on thread order. A second pass shades each pixel's winner (two-sided
+diffuse under the scene's directional light, with the look's pattern) and
+averages the ``supersample``² samples of each output pixel, which
+anti-aliases every edge. Sprites are then depth-tested against the samples
+(:mod:`engine.render.sprites`), so geometry and particles composite by depth.
+
+Triangles use perspective-correct interpolation (1/z and uv/z are linear in
+screen space). Tubes are capsules around each segment, with the depth of the
+round surface facing the camera, so a rope in front of itself overlaps
+correctly.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..pool import ParticlePool, SlotState
+from .framebuffer import Framebuffer
+from .looks import Checker, Solid, Stripes, Surface, Tube
+
+vec3 = ti.math.vec3
+vec2 = ti.math.vec2
+
+#: Nearest depth drawn [m].
+NEAR = 0.05
+#: An empty sample's key: farther than everything.
+EMPTY = 0xFFFFFFFFFFFFFFFF
+#: The primitive id of the floor; balls count down from just below it.
+FLOOR = 0x7FFFFFFE
+BALL_BASE = 0x7FFFFF00
+
+
+def _pattern_func(pattern):
+    """``color(uv) -> vec3`` for a surface pattern."""
+    if isinstance(pattern, Solid):
+        color = pattern.color
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            return vec3(color)
+    elif isinstance(pattern, Checker):
+        (a, b), (nu, nv) = pattern.colors, pattern.squares
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            parity = (ti.i32(ti.floor(uv.x * nu)) + ti.i32(ti.floor(uv.y * nv))) % 2
+            return vec3(a) if parity == 0 else vec3(b)
+    else:
+        assert isinstance(pattern, Stripes)
+        colors, count, axis = pattern.colors, pattern.count, 0 if pattern.along == "u" else 1
+        palette = len(colors)
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            band = ti.min(ti.max(ti.i32(ti.floor(uv[axis] * count)), 0), count - 1) % palette
+            out = vec3(colors[0])
+            for c in ti.static(range(palette)):
+                if band == c:
+                    out = vec3(colors[c])
+            return out
+    return shade
+
+
+@ti.data_oriented
+class GeometryRenderer:
+    """Draws network surfaces and tubes into ``framebuffer``'s geometry layer.
+
+    Args:
+        pool: node positions are ``pool.position[k]`` for node k.
+        networks, offsets: the scene's networks and their first node indices.
+        light: :class:`engine.render.looks.Light`.
+        supersample: samples per pixel side (2: 4 samples per pixel).
+    """
+
+    def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
+                 balls=(), supersample: int = 2):
+        self.pool = pool
+        self.framebuffer = framebuffer
+        self.ss = supersample
+        self.width, self.height = framebuffer.width * supersample, framebuffer.height * supersample
+        self.light_direction = light.direction
+        self.light_intensity = light.intensity
+        self.ambient = light.ambient
+        triangles, triangle_look, segments, segment_look = [], [], [], []
+        self.surface_patterns, self.tubes = [], []
+        uvs = np.zeros((max(int(offsets[-1]), 1), 2), np.float32)
+        for network, offset in zip(networks, offsets):
+            look = network.look
+            if isinstance(look, Surface) and len(network.triangles):
+                triangles.append(network.triangles + offset)
+                triangle_look.append(np.full(len(network.triangles), len(self.surface_patterns)))
+                self.surface_patterns.append(_pattern_func(look.pattern))
+                uvs[offset:offset + network.node_count] = network.uvs
+            elif isinstance(look, Tube) and len(network.segments):
+                segments.append(network.segments + offset)
+                segment_look.append(np.full(len(network.segments), len(self.tubes)))
+                self.tubes.append((look.radius, look.color))
+        self.triangle_count = int(sum(len(t) for t in triangles))
+        self.segment_count = int(sum(len(s) for s in segments))
+        self.triangle_nodes = ti.Vector.field(3, ti.i32, max(self.triangle_count, 1))
+        self.triangle_look = ti.field(ti.i32, max(self.triangle_count, 1))
+        self.segment_nodes = ti.Vector.field(2, ti.i32, max(self.segment_count, 1))
+        self.segment_look = ti.field(ti.i32, max(self.segment_count, 1))
+        if self.triangle_count:
+            all_triangles = np.concatenate(triangles)
+            self.triangle_nodes.from_numpy(all_triangles.astype(np.int32))
+            self.triangle_look.from_numpy(np.concatenate(triangle_look).astype(np.int32))
+            # Smooth shading: each node's normal is the area-weighted mean of its
+            # triangles' normals, gathered through a fixed adjacency list.
+            from ..springs.stage import adjacency
+
+            start, rows, _corners = adjacency(len(uvs), all_triangles)
+            self.node_triangle_start = ti.field(ti.i32, len(start))
+            self.node_triangle_start.from_numpy(start)
+            self.node_triangle = ti.field(ti.i32, max(len(rows), 1))
+            self.node_triangle.from_numpy(rows)
+            self.node_normal = ti.Vector.field(3, ti.f32, len(uvs))
+            self.triangle_normal = ti.Vector.field(3, ti.f32, self.triangle_count)
+        if self.segment_count:
+            self.segment_nodes.from_numpy(np.concatenate(segments).astype(np.int32))
+            self.segment_look.from_numpy(np.concatenate(segment_look).astype(np.int32))
+        self.node_uv = ti.Vector.field(2, ti.f32, len(uvs))
+        self.node_uv.from_numpy(uvs)
+        self.visibility = ti.field(ti.u64, shape=(self.height, self.width))
+        self.sample_depth = ti.field(ti.f32, shape=(self.height, self.width))
+        self.has_triangles = self.triangle_count > 0
+        self.has_segments = self.segment_count > 0
+        self.balls = [(b.center, b.radius, _pattern_func(b.pattern)) for b in balls]
+        self.has_floor = floor is not None
+        if floor is not None:
+            self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
+            self.floor_pattern = _pattern_func(floor.pattern)
+
+    @property
+    def active(self) -> bool:
+        return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls)
+
+    def stage_names(self) -> list[str]:
+        names = ["render: floor"] if self.has_floor else []
+        names += [f"render: ball of radius {radius:g} m" for _c, radius, _p in self.balls]
+        if self.has_triangles:
+            names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
+        if self.has_segments:
+            names.append(f"render: {self.segment_count} tube segments, depth-buffered")
+        return names
+
+    # -- projection -----------------------------------------------------------
+
+    @ti.func
+    def _project(self, world: vec3, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+        """Sample-space pixel coordinates and view depth of a world point."""
+        d = world - eye
+        z = d.dot(forward)
+        s = ti.static(self.ss)
+        return vec2(0.5 * self.width + focal * s * d.dot(right) / z,
+                    0.5 * self.height - focal * s * d.dot(up) / z), z
+
+    @ti.func
+    def _key(self, depth: ti.f32, primitive: ti.i32) -> ti.u64:
+        return (ti.cast(ti.bit_cast(depth, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(primitive, ti.u64)
+
+    @ti.func
+    def _edge(self, a: vec2, b: vec2, p: vec2) -> ti.f32:
+        return (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)
+
+    @ti.func
+    def _barycentric(self, s0: vec2, s1: vec2, s2: vec2, q: vec2):
+        area = self._edge(s0, s1, s2)
+        b = vec3(0.0)
+        if ti.abs(area) > 1e-12:
+            b = vec3(self._edge(s1, s2, q), self._edge(s2, s0, q), self._edge(s0, s1, q)) / area
+        return b, ti.abs(area) > 1e-12
+
+    @ti.func
+    def _capsule(self, s0: vec2, s1: vec2, r0: ti.f32, r1: ti.f32, q: vec2):
+        """Closest parameter t on the segment, distance to it, and the radius there."""
+        axis = s1 - s0
+        length2 = axis.dot(axis)
+        t = 0.0
+        if length2 > 1e-12:
+            t = ti.math.clamp((q - s0).dot(axis) / length2, 0.0, 1.0)
+        return t, (q - (s0 + axis * t)).norm(), r0 + (r1 - r0) * t
+
+    # -- pass 1: visibility -------------------------------------------------
+
+    @ti.kernel
+    def rasterize(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+        """Fill the visibility buffer with the nearest primitive of every sample."""
+        p = self.pool
+        for y, x in self.visibility:
+            key = ti.u64(EMPTY)
+            if ti.static(self.has_floor):
+                t = self._floor_distance(y, x, eye, right, up, forward, focal)
+                if t > 0.0:
+                    key = self._key(t, FLOOR)
+            for b, ball in ti.static(enumerate(self.balls)):
+                t = self._ball_distance(y, x, vec3(ball[0]), ball[1], eye, right, up, forward, focal)
+                if t > 0.0:
+                    key = ti.min(key, self._key(t, BALL_BASE - b))
+            self.visibility[y, x] = key
+        if ti.static(self.has_triangles):
+            for k in range(self.triangle_count):
+                nodes = self.triangle_nodes[k]
+                w0, w1, w2 = p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]]
+                self.triangle_normal[k] = (w1 - w0).cross(w2 - w0)  # length = twice the area
+            for i in range(self.node_triangle_start.shape[0] - 1):
+                n = vec3(0.0)
+                for k in range(self.node_triangle_start[i], self.node_triangle_start[i + 1]):
+                    n += self.triangle_normal[self.node_triangle[k]]
+                self.node_normal[i] = n.normalized(1e-20)
+            for k in range(self.triangle_count):
+                nodes = self.triangle_nodes[k]
+                if (p.state[nodes[0]] == SlotState.ALIVE and p.state[nodes[1]] == SlotState.ALIVE
+                        and p.state[nodes[2]] == SlotState.ALIVE):
+                    s0, z0 = self._project(p.position[nodes[0]], eye, right, up, forward, focal)
+                    s1, z1 = self._project(p.position[nodes[1]], eye, right, up, forward, focal)
+                    s2, z2 = self._project(p.position[nodes[2]], eye, right, up, forward, focal)
+                    if z0 > NEAR and z1 > NEAR and z2 > NEAR:
+                        lo = ti.max(ti.floor(ti.min(ti.min(s0, s1), s2)), 0.0)
+                        hi = ti.min(ti.ceil(ti.max(ti.max(s0, s1), s2)), vec2(self.width - 1, self.height - 1))
+                        for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                            for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                                b, ok = self._barycentric(s0, s1, s2, vec2(px + 0.5, py + 0.5))
+                                if ok and b.min() >= 0.0:
+                                    depth = 1.0 / (b[0] / z0 + b[1] / z1 + b[2] / z2)
+                                    ti.atomic_min(self.visibility[py, px], self._key(depth, k))
+        if ti.static(self.has_segments):
+            for k in range(self.segment_count):
+                a, b = self.segment_nodes[k][0], self.segment_nodes[k][1]
+                if p.state[a] == SlotState.ALIVE and p.state[b] == SlotState.ALIVE:
+                    s0, z0 = self._project(p.position[a], eye, right, up, forward, focal)
+                    s1, z1 = self._project(p.position[b], eye, right, up, forward, focal)
+                    if z0 > NEAR and z1 > NEAR:
+                        radius = 0.0
+                        for look, tube in ti.static(enumerate(self.tubes)):
+                            if self.segment_look[k] == look:
+                                radius = tube[0]
+                        r0 = radius * focal * self.ss / z0
+                        r1 = radius * focal * self.ss / z1
+                        reach = ti.max(r0, r1) + 1.0
+                        lo = ti.max(ti.floor(ti.min(s0, s1) - reach), 0.0)
+                        hi = ti.min(ti.ceil(ti.max(s0, s1) + reach), vec2(self.width - 1, self.height - 1))
+                        for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                            for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                                t, distance, r = self._capsule(s0, s1, r0, r1, vec2(px + 0.5, py + 0.5))
+                                if distance < r:
+                                    axis_depth = 1.0 / ((1.0 - t) / z0 + t / z1)
+                                    bulge = radius * ti.sqrt(1.0 - (distance / r) ** 2)
+                                    key = self._key(ti.max(axis_depth - bulge, NEAR), self.triangle_count + k)
+                                    ti.atomic_min(self.visibility[py, px], key)
+
+    @ti.func
+    def _sample_ray(self, y: ti.i32, x: ti.i32, right: vec3, up: vec3, forward: vec3, focal: ti.f32) -> vec3:
+        """The view ray through sample (y, x), scaled to unit depth along ``forward``."""
+        s = ti.static(self.ss)
+        return (forward + right * ((x + 0.5 - 0.5 * self.width) / (focal * s))
+                - up * ((y + 0.5 - 0.5 * self.height) / (focal * s)))
+
+    @ti.func
+    def _floor_distance(self, y: ti.i32, x: ti.i32, eye: vec3, right: vec3, up: vec3, forward: vec3,
+                        focal: ti.f32) -> ti.f32:
+        """View depth where sample (y, x)'s ray meets the floor, or -1 if it does not."""
+        ray = self._sample_ray(y, x, right, up, forward, focal)
+        t = -1.0
+        if ray.y * (self.floor_height - eye.y) > 0.0:
+            t = (self.floor_height - eye.y) / ray.y
+        return t
+
+    @ti.func
+    def _ball_distance(self, y: ti.i32, x: ti.i32, centre: vec3, radius: ti.f32, eye: vec3, right: vec3, up: vec3,
+                       forward: vec3, focal: ti.f32) -> ti.f32:
+        """View depth of the nearest hit of sample (y, x)'s ray on a ball, or -1."""
+        ray = self._sample_ray(y, x, right, up, forward, focal)
+        offset = eye - centre
+        a, b, c = ray.dot(ray), ray.dot(offset), offset.dot(offset) - radius * radius
+        disc = b * b - a * c
+        t = -1.0
+        if disc >= 0.0:
+            t = (-b - ti.sqrt(disc)) / a
+        return t
+
+    # -- pass 2: shading ------------------------------------------------------
+
+    @ti.func
+    def _lit(self, albedo: vec3, n: vec3) -> vec3:
+        diffuse = ti.max(n.dot(vec3(self.light_direction)), 0.0) * self.light_intensity
+        return albedo * (self.ambient + (1.0 - self.ambient) * diffuse)
+
+    @ti.func
+    def _shade_triangle(self, k: ti.i32, q: vec2, eye: vec3, right: vec3, up: vec3, forward: vec3,
+                        focal: ti.f32) -> vec3:
+        p = self.pool
+        nodes = self.triangle_nodes[k]
+        w0, w1, w2 = p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]]
+        s0, z0 = self._project(w0, eye, right, up, forward, focal)
+        s1, z1 = self._project(w1, eye, right, up, forward, focal)
+        s2, z2 = self._project(w2, eye, right, up, forward, focal)
+        b, _ok = self._barycentric(s0, s1, s2, q)
+        weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
+        uv = (self.node_uv[nodes[0]] * weights[0] + self.node_uv[nodes[1]] * weights[1]
+              + self.node_uv[nodes[2]] * weights[2]) / weights.sum()
+        n = (self.node_normal[nodes[0]] * weights[0] + self.node_normal[nodes[1]] * weights[1]
+             + self.node_normal[nodes[2]] * weights[2]).normalized(1e-20)
+        if (w1 - w0).cross(w2 - w0).dot(eye - w0) * n.dot((w1 - w0).cross(w2 - w0)) < 0.0:
+            n = -n  # two-sided: light the side facing the camera
+        albedo = vec3(0.0)
+        for look, pattern in ti.static(enumerate(self.surface_patterns)):
+            if self.triangle_look[k] == look:
+                albedo = pattern(uv)
+        return self._lit(albedo, n)
+
+    @ti.func
+    def _shade_segment(self, k: ti.i32, q: vec2, eye: vec3, right: vec3, up: vec3, forward: vec3,
+                       focal: ti.f32) -> vec3:
+        p = self.pool
+        a, b = p.position[self.segment_nodes[k][0]], p.position[self.segment_nodes[k][1]]
+        s0, z0 = self._project(a, eye, right, up, forward, focal)
+        s1, z1 = self._project(b, eye, right, up, forward, focal)
+        radius, albedo = 0.0, vec3(0.0)
+        for look, tube in ti.static(enumerate(self.tubes)):
+            if self.segment_look[k] == look:
+                radius, albedo = tube[0], vec3(tube[1])
+        r0, r1 = radius * focal * self.ss / z0, radius * focal * self.ss / z1
+        t, distance, r = self._capsule(s0, s1, r0, r1, q)
+        centre = a + (b - a) * t
+        axis = (b - a).normalized(1e-20)
+        view = (eye - centre).normalized(1e-20)
+        facing = (view - view.dot(axis) * axis).normalized(1e-20)
+        side = axis.cross(view).normalized(1e-20)
+        # Which way ``side`` points on screen decides the sign of the offset.
+        screen_axis = (s1 - s0).normalized(1e-20)
+        offset = q - (s0 + (s1 - s0) * t)
+        across = screen_axis.x * offset.y - screen_axis.y * offset.x
+        side_on_screen = vec2(side.dot(right), -side.dot(up))
+        sign = 1.0 if screen_axis.x * side_on_screen.y - screen_axis.y * side_on_screen.x >= 0.0 else -1.0
+        u = ti.math.clamp(sign * across / ti.max(r, 1e-6), -1.0, 1.0)
+        n = side * u + facing * ti.sqrt(ti.max(0.0, 1.0 - u * u))
+        return self._lit(albedo, n)
+
+    @ti.func
+    def _shade_floor(self, y: ti.i32, x: ti.i32, depth: ti.f32, eye: vec3, right: vec3, up: vec3, forward: vec3,
+                     focal: ti.f32):
+        """The floor's lit colour at sample (y, x), and how much of it is left after the distance fade."""
+        ray = self._sample_ray(y, x, right, up, forward, focal)
+        ground = eye + ray * depth
+        albedo = self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile)
+        normal = vec3(0.0, 1.0, 0.0)
+        if eye.y < self.floor_height:
+            normal = vec3(0.0, -1.0, 0.0)
+        # Fade into the background with distance: no aliasing at the horizon.
+        fade = ti.exp(-((ground - eye).norm() / self.floor_extent) ** 2)
+        return self._lit(albedo, normal) * fade, fade
+
+    @ti.kernel
+    def shade(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+        """Resolve each output pixel's samples into the framebuffer's geometry layer."""
+        fb = self.framebuffer
+        s = ti.static(self.ss)
+        for y, x in fb.geometry_color:
+            color = vec3(0.0)
+            covered = 0
+            covered_weight = 0.0  # corrections to coverage for faded floor samples
+            for sy, sx in ti.static(ti.ndrange(s, s)):
+                py, px = y * s + sy, x * s + sx
+                key = self.visibility[py, px]
+                depth = 3.0e38
+                if key != ti.u64(EMPTY):
+                    depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
+                    primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+                    q = vec2(px + 0.5, py + 0.5)
+                    covered += 1
+                    if ti.static(self.has_floor):
+                        if primitive == FLOOR:
+                            shaded, fade = self._shade_floor(py, px, depth, eye, right, up, forward, focal)
+                            color += shaded
+                            covered_weight += fade - 1.0
+                    for b, ball in ti.static(enumerate(self.balls)):
+                        if primitive == BALL_BASE - b:
+                            surface = eye + self._sample_ray(py, px, right, up, forward, focal) * depth
+                            n = (surface - vec3(ball[0])) / ball[1]
+                            uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi), ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
+                            color += self._lit(ball[2](uv), n)
+                    if ti.static(self.has_triangles):
+                        if primitive < self.triangle_count:
+                            color += self._shade_triangle(primitive, q, eye, right, up, forward, focal)
+                    if ti.static(self.has_segments):
+                        if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
+                            color += self._shade_segment(primitive - self.triangle_count, q, eye, right, up,
+                                                         forward, focal)
+                self.sample_depth[py, px] = depth
+            fb.geometry_color[y, x] = color / (s * s)
+            fb.geometry_coverage[y, x] = (covered + covered_weight) / (s * s)
+
+    @ti.func
+    def visible_fraction(self, y: ti.i32, x: ti.i32, depth: ti.f32) -> ti.f32:
+        """Share of output pixel (y, x)'s samples whose geometry lies behind ``depth``."""
+        s = ti.static(self.ss)
+        seen = 0
+        for sy, sx in ti.static(ti.ndrange(s, s)):
+            if self.sample_depth[y * s + sy, x * s + sx] > depth:
+                seen += 1
+        return seen / (s * s)
+
+    def draw(self, eye, right, up, forward, focal) -> None:
+        self.rasterize(eye, right, up, forward, focal)
+        self.shade(eye, right, up, forward, focal)

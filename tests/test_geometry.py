@@ -1,0 +1,86 @@
+"""Opaque geometry: the depth buffer, supersampled coverage, and sprites hidden behind surfaces."""
+
+import numpy as np
+import pytest
+
+import engine
+from engine import Burst, Camera, Emitter, ParticleKind, Point, Scene, Sprite
+from engine.render.looks import Ball, Hidden, Light, Solid, Surface
+from engine.springs import Pin, SpringNetwork
+
+SIZE = 64
+RED, BLUE = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+
+
+def triangle(z, color, name, shift=0.0):
+    corners = [(-1.0 + shift, -1.0, z), (1.0 + shift, -1.0, z), (shift, 1.0, z)]
+    return SpringNetwork(name, positions=corners, springs=np.zeros((0, 2), int), triangles=[(0, 1, 2)],
+                         pins=(Pin((0, 1, 2)),), look=Surface(Solid(color)), name=name)
+
+
+def render(networks, kinds=(), emitters=(), props=()):
+    kinds = tuple(ParticleKind(n.kind, look=Hidden()) for n in networks) + tuple(kinds)
+    scene = Scene(name="depth", description="", kinds=kinds, emitters=tuple(emitters), networks=tuple(networks),
+                  props=tuple(props), capacity=64, gravity=(0.0, 0.0, 0.0),
+                  camera=Camera(position=(0.0, 0.0, 5.0), look_at=(0.0, 0.0, 0.0), fov=60.0),
+                  light=Light(direction=(0.0, 0.0, 1.0), ambient=1.0))
+    world = engine.build(scene, SIZE, SIZE)
+    world.step()
+    return world, world.render().astype(int)
+
+
+@pytest.mark.parametrize("near_first", [True, False])
+def test_the_nearer_triangle_wins_each_pixel(near_first):
+    """Two overlapping triangles at z = 0 (red, nearer the camera at z = 5) and
+    z = -1 (blue), shifted so each shows alone somewhere. Declaration order must
+    not matter: the test runs both orders."""
+    near, far = triangle(0.0, RED, "near"), triangle(-1.0, BLUE, "far", shift=0.8)
+    world, image = render([near, far] if near_first else [far, near])
+    red = (image[..., 0] > 150) & (image[..., 2] < 60)
+    blue = (image[..., 2] > 150) & (image[..., 0] < 60)
+    assert red.sum() > 100 and blue.sum() > 50
+    # Where the red triangle projects, no blue shows through it.
+    pixels, _ = world.scene.camera.project(near.positions, SIZE, SIZE)
+    centre = pixels.mean(axis=0).astype(int)
+    assert red[centre[1], centre[0]]
+    inside = np.zeros_like(red)
+    yy, xx = np.mgrid[0:SIZE, 0:SIZE] + 0.5
+    a, b, c = pixels
+    def edge(p, q):
+        return (q[0] - p[0]) * (yy - p[1]) - (q[1] - p[1]) * (xx - p[0])
+    w = np.stack([edge(b, c), edge(c, a), edge(a, b)])
+    inside = (np.sign(w) == np.sign(w.sum(axis=0))).all(axis=0)
+    # Away from the anti-aliased edges every pixel inside the near triangle is red.
+    interior = inside & np.roll(inside, 2, 0) & np.roll(inside, -2, 0) & np.roll(inside, 2, 1) & np.roll(inside, -2, 1)
+    assert red[interior].all() and not blue[inside].any()
+
+
+def test_edges_are_antialiased():
+    _world, image = render([triangle(0.0, RED, "only")])
+    levels = np.unique(image[..., 0])
+    # Supersampling gives edge pixels partial coverage: intermediate levels exist.
+    assert len(levels) > 4
+
+
+def test_sprites_behind_geometry_are_hidden():
+    """A bright sprite at z = -1 behind the red triangle at z = 0 is hidden where
+    the triangle covers it; the same sprite in front at z = 1 shows."""
+    def glow(z):
+        kind = ParticleKind("glow", color=(0.0, 4.0, 0.0), size=0.3, look=Sprite(fade=0.0))
+        return kind, Emitter("glow", shape=Point((0.0, -0.3, z)), bursts=(Burst(0.0, 1),))
+    kind, emitter = glow(-1.0)
+    _w, behind = render([triangle(0.0, RED, "wall")], [kind], [emitter])
+    kind, emitter = glow(1.0)
+    _w, front = render([triangle(0.0, RED, "wall")], [kind], [emitter])
+    centre = (SIZE // 2 + 4, SIZE // 2)
+    assert behind[centre[0], centre[1], 1] < 30
+    assert front[centre[0], centre[1], 1] > 150
+
+
+def test_ball_prop_is_drawn_with_its_projected_radius():
+    _w, image = render([], kinds=[ParticleKind("unused")], props=[Ball((0.0, 0.0, 0.0), 1.0, Solid((0.0, 1.0, 0.0)))])
+    green = image[..., 1] > 100
+    # A ball of radius 1 at distance 5 subtends asin(1/5); focal = 32 / tan(30 deg).
+    focal = 32 / np.tan(np.radians(30))
+    radius_px = focal * np.tan(np.arcsin(1 / 5))
+    assert abs(np.sqrt(green.sum() / np.pi) - radius_px) < 1.0
