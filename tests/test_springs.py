@@ -202,3 +202,25 @@ def test_cloth_drapes_over_the_ball_without_passing_through():
 def test_bad_networks_are_refused(bad, message):
     with pytest.raises(engine.EmberError, match=message):
         bad()
+
+
+def test_a_rope_sheds_sparks_into_the_same_pool():
+    """Network nodes and free particles share one pool: trails on the rope's
+    kind emit sparks, which move in the particle stage and die, while the
+    reserved node slots never enter the free list."""
+    from engine import Gaussian, Trail
+
+    cord = rope("cord", (0, 2, 0), (1, 2, 0), 10, 0.2, SpringLayer(2000, 1.0), pins=(Pin((0,)),))
+    kinds = (ParticleKind("cord", look=Hidden(), trails=(Trail("spark", rate=25.0, velocity=Gaussian((0, 0, 0), 1.0)),)),
+             ParticleKind("spark", lifespan=0.3))
+    world = engine.build(Scene(name="mixed", description="", kinds=kinds, emitters=(), networks=(cord,),
+                               capacity=2000, fps=30, substeps=20), 32, 18)
+    for _ in range(60):
+        world.step()
+        world.pool.check_invariants()
+    stats = world.stats()
+    sparks = stats["spawned"] - cord.node_count
+    # The first frame places the nodes; after 59 more each has age 59/30 s.
+    assert sparks == 11 * math.floor(25.0 * 59 / 30), "every node emitted floor(rate x age) sparks"
+    assert stats["alive"] == cord.node_count + sparks - stats["died"]
+    assert (world.pool.state.to_numpy()[: cord.node_count] == 1).all(), "the nodes are all alive"

@@ -356,7 +356,17 @@ class GeometryRenderer:
             normal = vec3(0.0, -1.0, 0.0)
         # Fade into the background with distance: no aliasing at the horizon.
         fade = ti.exp(-((ground - eye).norm() / self.floor_extent) ** 2)
-        return self._lit(albedo, normal) * fade, fade
+        lit = self._lit(albedo, normal)
+        for b, ball in ti.static(enumerate(self.balls)):
+            centre, radius = vec3(ball[0]), ball[1]
+            # A ball's shadow along the light, and the occlusion of the sky near it
+            # (the solid angle it covers, roughly (r / d)^2): it rests, not floats.
+            to_centre = centre - ground
+            along = to_centre.dot(vec3(self.light_direction))
+            if along > 0.0 and (to_centre - along * vec3(self.light_direction)).norm() < radius:
+                lit = albedo * self.ambient
+            lit *= 1.0 - 0.6 * ti.min((radius / to_centre.norm()) ** 2, 1.0)
+        return lit * fade, fade
 
     @ti.kernel
     def shade(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
