@@ -157,3 +157,22 @@ def test_bouncing_ball_rebound_heights_fall_by_e_squared():
     # Apexes are sampled once a frame (1/60 s); that and the contact's
     # position correction bias each ratio by a few percent at most.
     assert np.allclose([first, *ratios], e**2, rtol=0.05)
+
+
+def test_sphere_and_box_colliders_push_out_along_the_nearest_surface():
+    from engine import BoxCollider, SphereCollider
+
+    sphere = SphereCollider(center=(0.0, 0.0, 0.0), radius=1.0, elasticity=0.0, friction=0.0)
+    x, v, hit = collide(sphere, (0.0, 0.9, 0.0), (0.5, -1.0, 0.0))
+    assert hit and np.allclose(x, [0.0, 1.0, 0.0], atol=1e-6) and np.allclose(v, [0.5, 0.0, 0.0], atol=1e-6)
+    box = BoxCollider(low=(-1.0, 0.0, -1.0), high=(1.0, 1.0, 1.0), elasticity=1.0, friction=0.0)
+    # 0.1 below the top face, 0.9 from the others: out through the top, bounced.
+    x, v, hit = collide(box, (0.5, 0.9, 0.0), (0.0, -2.0, 1.0))
+    assert hit and x[1] == pytest.approx(1.1, abs=1e-6) and np.allclose(v, [0.0, 2.0, 1.0], atol=1e-6)
+    # Nearest is the -x face.
+    x, v, hit = collide(box, (-0.95, 0.5, 0.0), (1.0, 0.0, 0.0))
+    assert hit and x[0] < -1.0 and np.allclose(v, [-1.0, 0.0, 0.0]), "moving in through -x: bounced"
+    x, v, hit = collide(box, (-0.95, 0.5, 0.0), (-1.0, 0.0, 0.0))
+    assert hit and np.allclose(v, [-1.0, 0.0, 0.0]), "moving out already: no impulse"
+    x, v, hit = collide(box, (2.0, 0.5, 0.0), (-1.0, 0.0, 0.0))
+    assert not hit

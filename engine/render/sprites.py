@@ -5,12 +5,15 @@ A sprite of world radius r at view depth z covers r · focal / z pixels
 (1 − (d/r)²)², d the distance from the projected centre. Sprites smaller than
 a pixel are widened to one pixel and dimmed by (r / 1 px)², which keeps their
 total light and stops tiny sparks from flickering as they cross pixel
-centres. Points split one pixel's worth of light bilinearly over four pixels.
+centres; below a few pixels the footprint is also normalised to its
+integral π r² / 3. Points split one pixel's worth of light bilinearly over
+four pixels.
 
 The renderer reads particle fields and never writes them.
 """
 
 
+import math
 from dataclasses import dataclass
 
 import taichi as ti
@@ -25,6 +28,8 @@ vec3 = ti.math.vec3
 NEAR = 0.05
 #: Largest projected sprite radius [px]; bounds the cost of a sprite at the lens.
 MAX_RADIUS = 64.0
+#: Below this radius [px] a sprite's footprint is normalised to its integral.
+NORMALISE_BELOW = 4.0
 
 
 @dataclass
@@ -103,6 +108,17 @@ class SpriteRenderer:
         y0 = ti.max(ti.i32(ti.floor(cy - r)), 0)
         y1 = ti.min(ti.i32(ti.ceil(cy + r)), fb.height - 1)
         inv_r2 = 1.0 / (r * r)
+        if r < NORMALISE_BELOW:
+            # Few pixel centres sample a small footprint, and their sum swings
+            # with the sub-pixel position; scale it to the kernel's integral,
+            # pi r^2 / 3, so the sprite's total light does not flicker.
+            total = 0.0
+            for py in range(y0, y1 + 1):
+                for px in range(x0, x1 + 1):
+                    dx, dy = ti.f32(px) + 0.5 - cx, ti.f32(py) + 0.5 - cy
+                    total += ti.max(1.0 - (dx * dx + dy * dy) * inv_r2, 0.0) ** 2
+            if total > 0.0:
+                light *= (math.pi * r * r / 3.0) / total
         for py in range(y0, y1 + 1):
             for px in range(x0, x1 + 1):
                 dx = ti.f32(px) + 0.5 - cx

@@ -1,0 +1,74 @@
+"""The sprite rasterizer: projection, size, energy, and determinism of the additive buffer."""
+
+import math
+
+import numpy as np
+import pytest
+
+import taichi as ti
+
+import engine
+from engine.render.framebuffer import FIXED_ONE
+from engine import Burst, Camera, Dot, Emitter, ParticleKind, Point, Scene, Sprite
+
+SIZE = 96
+
+
+def one_particle(position, look, size=0.2, color=(1.0, 1.0, 1.0), exposure=1.0):
+    kind = ParticleKind("p", color=color, size=size, look=look)
+    scene = Scene(name="single", description="", kinds=(kind,),
+                  emitters=(Emitter("p", shape=Point(position), bursts=(Burst(0.0, 1),)),),
+                  capacity=4, gravity=(0.0, 0.0, 0.0), exposure=exposure,
+                  camera=Camera(position=(0.0, 0.0, 10.0), look_at=(0.0, 0.0, 0.0), fov=40.0))
+    world = engine.build(scene, SIZE, SIZE)
+    world.step()
+    return world, world.render().astype(float)
+
+
+@pytest.mark.parametrize("position", [(0.0, 0.0, 0.0), (1.3, -0.7, 0.0), (-0.5, 0.9, 2.5)])
+def test_a_sprite_lands_at_its_projected_pixel_with_its_projected_radius(position):
+    radius = 0.3
+    world, image = one_particle(position, Sprite(fade=0.0), size=radius)
+    pixels, depth = world.scene.camera.project(np.array([position]), SIZE, SIZE)
+    (px, py), depth = pixels[0], depth[0]
+    luma = image.mean(axis=2)
+    lit = luma > 0
+    ys, xs = np.nonzero(lit)
+    weights = luma[lit]
+    # The footprint is symmetric about the projected centre (to a tenth of a pixel)...
+    assert np.average(xs + 0.5, weights=weights) == pytest.approx(px, abs=0.1)
+    assert np.average(ys + 0.5, weights=weights) == pytest.approx(py, abs=0.1)
+    # ...and reaches out to the projected radius r focal / z (pixel centres strictly inside).
+    focal = world.scene.camera.basis(SIZE, SIZE)["focal"]
+    expected = radius * focal / depth
+    reach = np.sqrt(((xs + 0.5 - px) ** 2 + (ys + 0.5 - py) ** 2).max())
+    assert expected - 1.0 <= reach <= expected
+
+
+def accumulated_light(world) -> np.ndarray:
+    """The linear light the sprites add, before tone mapping: (H, W, 3)."""
+    basis = world.scene.camera.basis(SIZE, SIZE)
+    view = [ti.math.vec3(*basis[k]) for k in ("eye", "right", "up", "forward")] + [basis["focal"]]
+    world.framebuffer.clear()
+    world.renderer.draw(*view)
+    return world.framebuffer.accum.to_numpy() / FIXED_ONE
+
+
+def test_tiny_sprites_and_dots_keep_their_light():
+    """Below a pixel a sprite is widened and dimmed by (r / 1 px)^2, and a dot is
+    split bilinearly, so moving either by a fraction of a pixel keeps its total
+    light, to the fixed-point rounding of the footprint's pixels: at most 16
+    pixels x 3 channels x half a unit of 1 / 16384, 1.5e-3 absolute, under
+    1e-3 of the light these particles carry (2.7 and 30 units; a dot stays
+    under the per-pixel cap of 16)."""
+    for look, size in ((Sprite(fade=0.0, intensity=50.0), 0.01), (Dot(fade=0.0, intensity=10.0), 0.01)):
+        totals = []
+        for shift in np.linspace(0.0, 0.05, 6):
+            world, _image = one_particle((shift, 0.0, 0.0), look, size=size)
+            totals.append(accumulated_light(world).sum())
+        assert np.ptp(totals) / np.mean(totals) < 1e-3, type(look).__name__
+
+
+def test_particles_behind_the_camera_are_not_drawn():
+    _w, image = one_particle((0.0, 0.0, 11.0), Sprite(fade=0.0))
+    assert image.max() <= 1.0
