@@ -20,6 +20,7 @@ from .errors import EmberError
 from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
 from .pool import CATALOG, Attribute, Counter, ParticlePool
+from .preflight import check_build
 from .render.framebuffer import Framebuffer
 from .render.geometry import GeometryRenderer
 from .render.looks import Hidden, Sprite
@@ -31,6 +32,8 @@ from .springs.stage import NetworkStage
 
 #: Rough per-pixel cost of the framebuffer (i32 RGB accumulator + u8 RGB image).
 FRAMEBUFFER_BYTES_PER_PIXEL = 12 + 3
+#: Rough bytes per spring-network node, spring and triangle over every stage's fields.
+NETWORK_BYTES = {"node": 64, "spring": 96, "triangle": 48}
 
 
 def plan_attributes(scene: Scene) -> dict[str, Attribute]:
@@ -74,7 +77,11 @@ def estimate_bytes(scene: Scene, width: int, height: int) -> int:
     per_particle = 5 + sum(a.bytes for a in plan_attributes(scene).values())
     per_particle += CATALOG["trail_emitted"].bytes * sum(len(k.trails) for k in scene.kinds)
     per_particle += sum(a.bytes for a in plan_custom_attributes(scene).values())
-    return scene.capacity * per_particle + width * height * FRAMEBUFFER_BYTES_PER_PIXEL
+    if any(k.spawn_rules for k in scene.kinds):
+        per_particle += 4  # the lifecycle's per-slot request counts
+    networks = sum(NETWORK_BYTES["node"] * n.node_count + NETWORK_BYTES["spring"] * len(n.springs)
+                   + NETWORK_BYTES["triangle"] * len(n.triangles) for n in scene.networks)
+    return scene.capacity * per_particle + networks + width * height * FRAMEBUFFER_BYTES_PER_PIXEL
 
 
 class World:
@@ -88,6 +95,7 @@ class World:
                  integrator: str = "symplectic-euler"):
         if integrator not in INTEGRATORS:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+        check_build(scene, width, height, seed, ti.lang.impl.current_cfg().arch.name)
         self.scene = scene
         self.width, self.height = width, height
         self.frame_dt = 1.0 / scene.fps

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import functools
 import math
-from typing import Any
+from typing import Any, Iterable
 
-from .errors import EmberError
+from .errors import EmberError, UnknownParameter
 
 
 def finite(name: str, value: Any) -> float:
@@ -41,12 +44,21 @@ def unit_interval(name: str, value: Any) -> float:
     return value
 
 
-def count(name: str, value: Any, minimum: int = 0) -> int:
-    """An integer >= ``minimum``."""
+def count(name: str, value: Any, minimum: int = 0, maximum: int | None = None) -> int:
+    """An integer >= ``minimum`` (and <= ``maximum``)."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise EmberError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise EmberError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise EmberError(f"{name} must be <= {maximum}, got {value}")
+    return value
+
+
+def boolean(name: str, value: Any) -> bool:
+    """``True`` or ``False``, nothing merely truthy."""
+    if not isinstance(value, bool):
+        raise EmberError(f"{name} must be true or false, got {value!r}")
     return value
 
 
@@ -80,3 +92,26 @@ def scalar_or_vec3(name: str, value: Any) -> float | tuple[float, float, float]:
 def dimension(value: float | tuple) -> int:
     """1 for a number, 3 for a 3-vector."""
     return 1 if isinstance(value, float) else 3
+
+
+def did_you_mean(word: str, candidates: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the candidate nearest to ``word``, or ``""``."""
+    match = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean {match[0]!r}?" if match else ""
+
+
+def suggest_keywords(cls):
+    """Class decorator for a spec dataclass: an unknown keyword argument raises
+    :class:`UnknownParameter` naming the nearest field, not a bare ``TypeError``."""
+    init = cls.__init__
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+
+    @functools.wraps(init)
+    def checked_init(self, *args, **kwargs):
+        for key in kwargs:
+            if key not in names:
+                raise UnknownParameter(f"{cls.__name__} has no parameter {key!r}{did_you_mean(key, names)}")
+        init(self, *args, **kwargs)
+
+    cls.__init__ = checked_init
+    return cls

@@ -48,6 +48,7 @@ def _check_dim(name: str, dist, dim: int) -> None:
         raise EmberError(f"{name} must be {want}, got {dist!r}")
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Constant:
     """Always ``value`` (a number or three numbers)."""
@@ -57,6 +58,7 @@ class Constant:
 
     def __post_init__(self):
         object.__setattr__(self, "value", checks.scalar_or_vec3("Constant.value", self.value))
+        checks.boolean("Constant.shared", self.shared)
 
     @property
     def dim(self) -> int:
@@ -76,6 +78,7 @@ class Constant:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Uniform:
     """Uniform on [low, high], per component for vectors."""
@@ -94,6 +97,7 @@ class Uniform:
             raise EmberError(f"Uniform.low must not exceed Uniform.high, got {low} > {high}")
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
+        checks.boolean("Uniform.shared", self.shared)
 
     @property
     def dim(self) -> int:
@@ -120,6 +124,7 @@ class Uniform:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Gaussian:
     """Normal with ``mean`` and standard deviation ``sd`` (per component)."""
@@ -139,6 +144,7 @@ class Gaussian:
             checks.non_negative("Gaussian.sd", s)
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "sd", sd)
+        checks.boolean("Gaussian.shared", self.shared)
 
     @property
     def dim(self) -> int:
@@ -164,6 +170,7 @@ class Gaussian:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Choice:
     """One of ``options`` (numbers or 3-vectors), with optional ``weights``.
@@ -177,18 +184,25 @@ class Choice:
     shared: bool = False
 
     def __post_init__(self):
-        options = tuple(checks.scalar_or_vec3(f"Choice.options[{i}]", o) for i, o in enumerate(self.options))
+        try:
+            options = tuple(checks.scalar_or_vec3(f"Choice.options[{i}]", o) for i, o in enumerate(self.options))
+        except TypeError:
+            raise EmberError(f"Choice.options must be a list of values, got {self.options!r}") from None
         if not options:
             raise EmberError("Choice.options must not be empty")
         if len({checks.dimension(o) for o in options}) != 1:
             raise EmberError("Choice.options must all have the same shape")
         weights = self.weights
         if weights is not None:
-            weights = tuple(checks.non_negative("Choice.weights", w) for w in weights)
+            try:
+                weights = tuple(checks.non_negative("Choice.weights", w) for w in weights)
+            except TypeError:
+                raise EmberError(f"Choice.weights must be a list of numbers, got {weights!r}") from None
             if len(weights) != len(options) or sum(weights) <= 0:
                 raise EmberError("Choice.weights must match the options and not all be zero")
         object.__setattr__(self, "options", options)
         object.__setattr__(self, "weights", weights)
+        checks.boolean("Choice.shared", self.shared)
 
     @property
     def dim(self) -> int:
@@ -282,6 +296,7 @@ def _cap_direction(axis: vec3, cos_max: ti.f32, u: ti.f32, w: ti.f32) -> vec3:
     return cap_direction_in_frame(axis, t, s, cos_max, u, w)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class OnSphere:
     """Uniform directions over the whole sphere (an isotropic burst)."""
@@ -297,6 +312,7 @@ class OnSphere:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class InCone:
     """Uniform directions within ``half_angle`` degrees of ``axis``."""
@@ -324,6 +340,7 @@ class InCone:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class AlongNormal:
     """The emitter shape's surface normal, spread by up to ``half_angle`` degrees.
@@ -349,6 +366,7 @@ class AlongNormal:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Directional:
     """A vector ``speed * direction``: a direction distribution times a speed.
@@ -364,6 +382,7 @@ class Directional:
         if not hasattr(self.direction, "direction_sampler"):
             raise EmberError(f"Directional.direction must be OnSphere, InCone or AlongNormal, got {self.direction!r}")
         object.__setattr__(self, "speed", as_distribution("Directional.speed", self.speed, 1))
+        checks.boolean("Directional.shared", self.shared)
 
     @property
     def dim(self) -> int:
@@ -390,3 +409,24 @@ def as_distribution(name: str, value, dim: int):
         value = Constant(value)
     _check_dim(name, value, dim)
     return value
+
+
+def lowest(dist) -> float:
+    """The smallest value a scalar distribution draws (a Gaussian: its mean, the values are clamped)."""
+    if isinstance(dist, Constant):
+        return dist.value
+    if isinstance(dist, Uniform):
+        return dist.low
+    if isinstance(dist, Gaussian):
+        return dist.mean
+    if isinstance(dist, Choice):
+        return min(dist.options)
+    raise EmberError(f"{dist!r} is not a scalar distribution")
+
+
+def check_lowest(name: str, dist, minimum: float, strict: bool) -> None:
+    """Raise unless every draw of ``dist`` is above (``strict``) or at least ``minimum``."""
+    low = lowest(dist)
+    if low < minimum or (strict and low == minimum):
+        shown = f"{low:g}" if isinstance(dist, Constant) else f"{dist!r}, which can draw {low:g}"
+        raise EmberError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {shown}")

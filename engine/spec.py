@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from . import checks
 from .collide import COLLIDERS, KillBox, Plane
-from .distributions import DISTRIBUTIONS, Constant, as_distribution
+from .distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import Air, Drag, Gravity
@@ -30,6 +30,13 @@ from .springs.network import SpringNetwork
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)
 RESERVED_ATTRIBUTES = set(CATALOG) | {"state", "free_stack"}
 
+#: Largest count the kernels index with 32-bit integers (capacity, burst and spawn counts).
+MAX_COUNT = 2**31 - 1
+#: Largest emission rate [1/s]: per-frame counts are floor(rate · t) in float32.
+MAX_RATE = 1.0e7
+#: Shortest integration step [s] that float32 time still resolves over a long render.
+MIN_DT = 1.0e-7
+
 
 def _name(owner: str, value: str) -> str:
     if not isinstance(value, str) or not value.isidentifier():
@@ -37,6 +44,7 @@ def _name(owner: str, value: str) -> str:
     return value
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Burst:
     """``count`` particles at once at ``time`` [s]."""
@@ -46,9 +54,10 @@ class Burst:
 
     def __post_init__(self):
         checks.non_negative("burst.time", self.time)
-        checks.count("burst.count", self.count)
+        checks.count("burst.count", self.count, maximum=MAX_COUNT)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Spawn:
     """Children born where a parent dies or touches a collider (fireworks, splashes).
@@ -63,11 +72,12 @@ class Spawn:
     inherit: float = 1.0
 
     def __post_init__(self):
-        checks.count("spawn.count", self.count)
+        checks.count("spawn.count", self.count, maximum=MAX_COUNT)
         object.__setattr__(self, "velocity", as_distribution("spawn.velocity", self.velocity, 3))
         checks.finite("spawn.inherit", self.inherit)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Trail:
     """An emitter riding on each living parent: ``rate`` children per second each.
@@ -82,11 +92,13 @@ class Trail:
     inherit: float = 0.0
 
     def __post_init__(self):
-        checks.positive("trail.rate", self.rate)
+        if checks.positive("trail.rate", self.rate) > MAX_RATE:
+            raise EmberError(f"trail.rate must be at most {MAX_RATE:g}/s, got {self.rate:g}")
         object.__setattr__(self, "velocity", as_distribution("trail.velocity", self.velocity, 3))
         checks.finite("trail.inherit", self.inherit)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Emitter:
     """A source of new particles of one ``kind``.
@@ -113,7 +125,8 @@ class Emitter:
         if not isinstance(self.shape, SHAPES):
             raise EmberError(f"emitter shape must be one of {', '.join(s.__name__ for s in SHAPES)}, got {self.shape!r}")
         object.__setattr__(self, "velocity", as_distribution("emitter.velocity", self.velocity, 3))
-        checks.non_negative("emitter.rate", self.rate)
+        if checks.non_negative("emitter.rate", self.rate) > MAX_RATE:
+            raise EmberError(f"emitter.rate must be at most {MAX_RATE:g}/s, got {self.rate:g}")
         checks.non_negative("emitter.start", self.start)
         if not (self.stop == math.inf or checks.finite("emitter.stop", self.stop) >= self.start):
             raise EmberError(f"emitter.stop must not be before emitter.start, got {self.stop:g} < {self.start:g}")
@@ -125,6 +138,7 @@ class Emitter:
             raise EmberError(f"emitter of {self.kind!r} has neither a rate nor bursts")
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class ParticleKind:
     """One kind of particle: its creation rule, physics and look.
@@ -168,8 +182,12 @@ class ParticleKind:
         object.__setattr__(self, "mass", as_distribution(f"{self.name}.mass", self.mass, 1))
         object.__setattr__(self, "color", as_distribution(f"{self.name}.color", self.color, 3))
         object.__setattr__(self, "size", as_distribution(f"{self.name}.size", self.size, 1))
-        if isinstance(self.mass, Constant) and self.mass.value <= 0:
-            raise EmberError(f"{self.name}.mass must be > 0, got {self.mass.value:g}")
+        check_lowest(f"{self.name}.mass", self.mass, 0.0, strict=True)
+        check_lowest(f"{self.name}.size", self.size, 0.0, strict=False)
+        if self.lifespan is not None:
+            check_lowest(f"{self.name}.lifespan", self.lifespan, 0.0, strict=False)
+        checks.boolean(f"{self.name}.collides", self.collides)
+        checks.boolean(f"{self.name}.die_on_contact", self.die_on_contact)
         if self.drag is not None and not isinstance(self.drag, Drag):
             raise EmberError(f"{self.name}.drag must be a Drag, got {self.drag!r}")
         for label in ("on_death", "on_contact", "trails"):
@@ -191,6 +209,7 @@ class ParticleKind:
         return self.on_death + self.on_contact + self.trails
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Scene:
     """A complete effect: particle kinds, emitters, forces, colliders and camera.
@@ -237,12 +256,14 @@ class Scene:
 
     def __post_init__(self):
         _name("scene", self.name)
-        checks.count("capacity", self.capacity, minimum=1)
+        checks.count("capacity", self.capacity, minimum=1, maximum=MAX_COUNT)
         checks.positive("fps", self.fps)
         checks.count("substeps", self.substeps, minimum=1)
+        if self.dt < MIN_DT:
+            raise EmberError(f"dt = 1 / (fps · substeps) must be at least {MIN_DT:g} s, got {self.dt:.3g} s")
         checks.positive("duration", self.duration)
         checks.positive("exposure", self.exposure)
-        checks.count("seed", self.seed)
+        checks.count("seed", self.seed, maximum=2**32 - 1)
         if not isinstance(self.gravity, Gravity):
             object.__setattr__(self, "gravity", Gravity(self.gravity))
         object.__setattr__(self, "background", checks.vec3("background", self.background))

@@ -11,6 +11,7 @@ from ..errors import EmberError
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class KillBox:
     """Axis-aligned box [m]; a particle outside it dies without spawning children."""

@@ -15,6 +15,7 @@ from .response import respond
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class BoxCollider:
     """A solid box from ``low`` to ``high`` [m]; ``margin`` [m] pads every face."""

@@ -10,6 +10,7 @@ from .response import respond
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Plane:
     """An infinite plane through ``point`` with unit ``normal`` pointing to the free side.

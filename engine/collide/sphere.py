@@ -10,6 +10,7 @@ from .response import respond
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class SphereCollider:
     """A solid ball of ``radius`` [m]; ``margin`` [m] keeps cloth a thickness away."""

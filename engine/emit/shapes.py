@@ -23,6 +23,7 @@ from ..rng import StreamAllocator, uniform01
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Point:
     """A single point; its ``normal`` orients :class:`AlongNormal` velocities."""
@@ -43,6 +44,7 @@ class Point:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Points:
     """One of a list of points, chosen uniformly (nozzles, launch tubes)."""
@@ -72,6 +74,7 @@ class Points:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Segment:
     """A line segment from ``start`` to ``end``, uniform by length."""
@@ -96,6 +99,7 @@ class Segment:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Disk:
     """A filled disk of ``radius`` [m] facing ``normal``, uniform by area."""
@@ -124,6 +128,7 @@ class Disk:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Sphere:
     """A sphere's surface (``surface=True``) or its volume; normal points out."""
@@ -135,6 +140,7 @@ class Sphere:
     def __post_init__(self):
         object.__setattr__(self, "center", checks.vec3("Sphere.center", self.center))
         object.__setattr__(self, "radius", checks.non_negative("Sphere.radius", self.radius))
+        checks.boolean("Sphere.surface", self.surface)
 
     def sampler(self, streams: StreamAllocator):
         first = streams.take(3)
@@ -151,6 +157,7 @@ class Sphere:
         return sample
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True, eq=False)
 class MeshSurface:
     """Points on a triangle mesh, uniform by area, with each triangle's normal.

@@ -11,6 +11,7 @@ from .. import checks
 from ..errors import EmberError
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Camera:
     """Looks from ``position`` at ``look_at`` [m], vertical field of view ``fov`` [deg]."""

@@ -20,6 +20,7 @@ def _check_common(look) -> None:
     checks.unit_interval(f"{type(look).__name__}.flash", look.flash)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Sprite:
     """A camera-facing soft round sprite of the particle's size (radius, m).
@@ -43,6 +44,7 @@ class Sprite:
     name = "sprite"
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Dot:
     """A point: one pixel's worth of light, split bilinearly over four pixels."""
@@ -57,6 +59,7 @@ class Dot:
     name = "point"
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Hidden:
     """Not drawn (carriers such as an invisible rocket body)."""
@@ -75,6 +78,7 @@ def check_look(name: str, look) -> None:
 # --- looks of spring networks: drawn as geometry through the depth buffer ---
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Solid:
     """One colour (linear RGB albedo)."""
@@ -85,6 +89,7 @@ class Solid:
         object.__setattr__(self, "color", checks.vec3("Solid.color", self.color))
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Checker:
     """A checkerboard over the uv square: ``squares`` = (across u, across v)."""
@@ -99,6 +104,7 @@ class Checker:
         object.__setattr__(self, "squares", tuple(checks.count("Checker.squares", int(n), 1) for n in self.squares))
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Stripes:
     """Bands of ``colors`` in turn, ``count`` of them across u or v (a flag)."""
@@ -119,6 +125,7 @@ class Stripes:
 PATTERNS = (Solid, Checker, Stripes)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Surface:
     """A network's triangles, two-sided diffuse under the scene's light, coloured by ``pattern``."""
@@ -132,6 +139,7 @@ class Surface:
     name = "surface"
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Tube:
     """A network's segments as shaded tubes of ``radius`` [m] (ropes)."""
@@ -146,6 +154,7 @@ class Tube:
     name = "tube"
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Light:
     """The scene's directional light for geometry: ``direction`` points toward the light."""
@@ -163,6 +172,7 @@ class Light:
 NETWORK_LOOKS = (Surface, Tube, Hidden)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Floor:
     """A ground plane drawn at ``height`` [m], patterned in world units, fading out by ``extent`` [m].
@@ -184,6 +194,7 @@ class Floor:
         checks.positive("floor.extent", self.extent)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Ball:
     """A sphere drawn in the scene (a prop: drawing only; collisions come from colliders).

@@ -16,6 +16,7 @@ from .. import checks
 from ..errors import EmberError
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class SpringLayer:
     """Constants of one family of springs (structural, shear, bending, ...).
@@ -33,6 +34,7 @@ class SpringLayer:
         checks.non_negative("spring damping", self.damping)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Oscillation:
     """A pin path: offset(t) = amplitude · sin(2π frequency t + phase) [m]."""
@@ -47,6 +49,7 @@ class Oscillation:
         checks.finite("oscillation.phase", self.phase)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Keyframes:
     """A pin path through ``offsets`` [m] at ``times`` [s], linear between, held at the ends."""
@@ -65,6 +68,7 @@ class Keyframes:
         object.__setattr__(self, "offsets", offsets)
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Pin:
     """Nodes held in place, or moved along ``path`` (added to their starting positions).
@@ -103,6 +107,7 @@ def _per_item(name, value, count):
     return array
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True, eq=False)
 class SpringNetwork:
     """Particles of ``kind`` joined by spring-dampers (seed, "Springs", "Dampers").
