@@ -1,0 +1,128 @@
+"""Checkpoints: a restored world continues bit for bit; mismatched or damaged files are refused."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+import engine
+from engine import Burst, Emitter, ParticleKind, Plane, Scene, Spawn, Trail, Uniform, checkpoint
+from engine.discovery import load_scene
+from engine.errors import EmberError
+from engine.params import apply_overrides
+
+WIDTH, HEIGHT = 48, 27
+#: One preset per kind of state: trails and spawn on death in a kill box; contacts
+#: and spawn on contact; a spring network with a scripted, released pin.
+PRESETS = ["fireworks", "fountain", "rope"]
+
+
+def small_scene(capacity: int = 2000) -> Scene:
+    """Every creation rule in a scene that compiles in a second."""
+    shell = ParticleKind("shell", lifespan=Uniform(0.2, 0.4), trails=(Trail("spark", rate=40.0),),
+                         on_death=(Spawn("spark", 20, velocity=Uniform((-2, -2, -2), (2, 2, 2))),))
+    spark = ParticleKind("spark", lifespan=Uniform(0.3, 0.6), die_on_contact=True,
+                         on_contact=(Spawn("drop", 2, velocity=Uniform((-1, 0, -1), (1, 1, 1))),))
+    drop = ParticleKind("drop", lifespan=0.5)
+    return Scene(name="small", description="", kinds=(shell, spark, drop), capacity=capacity,
+                 emitters=(Emitter("shell", rate=20.0, velocity=Uniform((-1, 3, -1), (1, 5, 1)),
+                                   bursts=(Burst(0.0, 5),)),),
+                 colliders=(Plane(elasticity=0.3),))
+
+
+def run(world, frames):
+    """Hashes of the next ``frames`` frames and the counters after them."""
+    hashes = []
+    for _ in range(frames):
+        world.step()
+        hashes.append(hashlib.sha256(world.render().tobytes()).hexdigest())
+    return hashes, world.stats()
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_restore_continues_bit_for_bit(name, tmp_path):
+    scene = load_scene(name)
+    world = engine.build(scene, WIDTH, HEIGHT, seed=5)
+    # Far enough in that every preset is busy: rockets near their fuse, droplets splashing, cloth falling.
+    lead = max(3, round(0.18 * scene.duration * scene.fps))
+    for _ in range(lead):
+        world.step()
+    path = checkpoint.save(world, tmp_path / "state.npz")
+    assert not list(tmp_path.glob("*.tmp"))
+    first, stats = run(world, 10)
+    # Restoring rewinds every field and the clock: the same world retraces its steps exactly.
+    header = checkpoint.restore(world, path)
+    assert header["frame"] == lead and world.frame == lead
+    again, stats_again = run(world, 10)
+    assert again == first and stats_again == stats
+    assert len(set(first)) > 1, "the frames should change"
+
+
+def test_state_covers_the_pool_free_list_rng_and_lifecycle():
+    world = engine.build(load_scene("fireworks"), WIDTH, HEIGHT)
+    fields = checkpoint.state_fields(world)
+    for name in ("pool.position", "pool.state", "pool.free_stack", "pool.free_top", "pool.counters", "seed",
+                 "pool.trail_emitted[0]", "lifecycle.event_first"):
+        assert name in fields, name
+    assert not any(n.startswith(("framebuffer", "renderer", "geometry")) for n in fields)
+
+
+def test_a_fresh_world_resumes_where_the_first_left_off(tmp_path):
+    scene = small_scene()
+    world = engine.build(scene, WIDTH, HEIGHT)
+    for _ in range(20):
+        world.step()
+    checkpoint.save(world, tmp_path / "state.npz")
+    expected, _ = run(world, 6)
+    fresh = engine.build(scene, WIDTH, HEIGHT)
+    checkpoint.restore(fresh, tmp_path / "state.npz")
+    assert fresh.frame == 20 and fresh.time == pytest.approx(20 / scene.fps, abs=1e-12)
+    assert run(fresh, 6)[0] == expected and world.stats()["spawned"] > 100
+
+
+def test_mismatched_checkpoints_are_refused_with_every_reason(tmp_path):
+    scene = small_scene()
+    world = engine.build(scene, WIDTH, HEIGHT)
+    world.step()
+    path = checkpoint.save(world, tmp_path / "state.npz")
+    other = engine.build(apply_overrides(scene, {"capacity": 1000}), WIDTH + 1, HEIGHT, seed=9)
+    with pytest.raises(EmberError) as caught:
+        checkpoint.restore(other, path)
+    problems = caught.value.problems
+    assert any("other scene parameters" in p for p in problems)
+    assert any("width 48, not 49" in p for p in problems) and any("seed 0, not 9" in p for p in problems)
+    assert other.frame == 0, "nothing was restored"
+    # The same settings but another field layout (the checkpoint of another build) is refused too.
+    forged = tmp_path / "forged.npz"
+    data = dict(np.load(path))
+    data["field:pool.position"] = np.zeros((7, 3), np.float32)
+    np.savez(forged, **data)
+    with pytest.raises(EmberError, match="checkpoint field 'pool.position' is <f4 \\(7, 3\\)"):
+        checkpoint.restore(world, forged)
+
+
+def test_damaged_checkpoints_are_one_line_errors(tmp_path):
+    broken = tmp_path / "state.npz"
+    broken.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(EmberError, match="cannot be read") as caught:
+        checkpoint.read_header(broken)
+    assert "\n" not in str(caught.value)
+    with pytest.raises(EmberError, match="no checkpoint at"):
+        checkpoint.read_header(tmp_path / "missing.npz")
+
+
+def test_a_failed_save_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
+    world = engine.build(small_scene(), WIDTH, HEIGHT)
+    world.step()
+    path = checkpoint.save(world, tmp_path / "state.npz")
+    before = path.read_bytes()
+    world.step()
+
+    def fail(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", fail)
+    with pytest.raises(OSError):
+        checkpoint.save(world, path)
+    assert path.read_bytes() == before and not list(tmp_path.glob("*.tmp"))
+    assert checkpoint.read_header(path)["frame"] == 1
