@@ -7,7 +7,6 @@ Every problem with the user's input is an :class:`EmberError`, printed as one
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -55,20 +54,36 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ember", description="Render particle-effect presets to image sequences.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("list", help="list the presets")
-    show = commands.add_parser("show", help="the stages a preset compiles and the attributes it allocates")
+    show = commands.add_parser("show", help="a preset's parameters, the stages it compiles and the attributes "
+                                            "it allocates")
     show.add_argument("preset")
     show.add_argument("--arch", default="cpu")
+    _add_override_options(show)
     render = commands.add_parser("render", help="render a preset to PNG frames")
     render.add_argument("preset", help="a preset name (see `ember list`) or a path to an effect .py file")
     render.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
     render.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
-    render.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT in pixels (default 1280x720)")
+    render.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 1280x720)")
     render.add_argument("--seed", type=int, help="random seed (default: the preset's)")
     render.add_argument("--out", help="output folder (default renders/PRESET)")
     render.add_argument("--arch", default="auto", help="auto, cpu, gpu, cuda, vulkan or metal (default auto)")
     render.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     render.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_override_options(render)
+    render.add_argument("--overwrite", action="store_true",
+                        help="replace the frames (and checkpoint) an earlier render left in the output folder")
+    render.add_argument("--checkpoint-every", type=int, metavar="K",
+                        help="save the simulation state every K frames (OUT/checkpoint.npz)")
+    render.add_argument("--resume", action="store_true",
+                        help="continue from the checkpoint in the output folder, with the same options")
     return parser
+
+
+def _add_override_options(parser) -> None:
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override a parameter, e.g. gravity=0,-3,0 or emitters.launcher.rate=5 "
+                             "(repeatable; see `ember show PRESET`)")
+    parser.add_argument("--config", metavar="FILE.toml", help="override parameters from a TOML file")
 
 
 def _list() -> int:
@@ -85,8 +100,10 @@ def _show(args) -> int:
     from . import runtime
     from .build import build
     from .discovery import load_scene
+    from .params import apply_overrides, collect_overrides, listing
 
-    scene = load_scene(args.preset)
+    preset = load_scene(args.preset)
+    scene = apply_overrides(preset, collect_overrides(args.config, args.set))
     runtime.init(args.arch)
     world = build(scene, 64, 36)
     print(f"{scene.name}: {scene.description}")
@@ -106,38 +123,16 @@ def _show(args) -> int:
     print(f"  {'state, free list':<18} {5:3d}")
     print(f"  total {pool.bytes_per_particle} bytes per particle, "
           f"{pool.bytes_per_particle * scene.capacity / 2**20:.1f} MiB for the pool")
+    print("\nparameters (override with --set KEY=VALUE or --config FILE.toml):")
+    for line in listing(scene, preset):
+        print(f"  {line}")
     return 0
 
 
 def _render(args) -> int:
-    from . import runtime
-    from .build import build
-    from .discovery import load_scene
-    from .run import render_sequence
+    from .render_job import execute, prepare
 
-    width, height = parse_size(args.size)
-    if args.frames is not None and args.frames <= 0:
-        raise EmberError(f"frames must be at least 1, got {args.frames}")
-    if args.fps is not None and not (0 < args.fps <= 1000):
-        raise EmberError(f"fps must be in (0, 1000], got {args.fps:g}")
-    if args.seed is not None and not (0 <= args.seed < 2**32):
-        raise EmberError(f"seed must be in [0, 2^32), got {args.seed}")
-    scene = load_scene(args.preset)
-    if args.fps is not None:
-        scene = dataclasses.replace(scene, fps=args.fps)
-    frames = args.frames if args.frames is not None else max(1, round(scene.duration * scene.fps))
-    out = Path(args.out) if args.out else Path("renders") / scene.name
-    check_output_dir(out)
-    backend = runtime.init(args.arch, threads=args.threads)
-    world = build(scene, width, height, seed=args.seed)
-    print(f"rendering {scene.name}: {frames} frames at {width}x{height} on {backend} into {out}/")
-    try:
-        summary = render_sequence(world, frames, out, progress=not args.quiet)
-    except OSError as error:
-        raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
-    for line in summary.lines():
-        print(line)
-    return 0
+    return execute(prepare(args))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -147,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
         handler = {"list": lambda a: _list(), "show": _show, "render": _render}[args.command]
         return handler(args)
     except EmberError as error:
-        print(f"error: {error}", file=sys.stderr)
+        if getattr(error, "details", ""):
+            print(error.details, file=sys.stderr)
+        for line in error.problems:
+            print(f"error: {line}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

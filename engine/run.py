@@ -1,4 +1,4 @@
-"""The frame loop: step, render, write (overlapped), progress and summary."""
+"""The frame loop: step, render, write (overlapped), checkpoints, progress and summary."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ from pathlib import Path
 
 import taichi as ti
 
+from . import checkpoint
 from .build import World
-from .render.output import FrameWriter, frame_path
+from .render.output import FrameWriter
+from .timing import MedianMeter
 
 
 @dataclass
@@ -19,25 +21,35 @@ class RenderSummary:
 
     frames: int
     wall_seconds: float
-    simulate_ms: list[float] = field(default_factory=list)
-    render_ms: list[float] = field(default_factory=list)
+    # The first frame compiles the kernels; the medians leave it out.
+    simulate_ms: MedianMeter = field(default_factory=MedianMeter)
+    render_ms: MedianMeter = field(default_factory=MedianMeter)
     stats: dict = field(default_factory=dict)
     first_frame_seconds: float = 0.0
+    first: int = 0  # number of the first frame rendered (> 0 when resumed)
+    stopped: str = ""  # the signal that stopped the render early, if one did
+    checkpoint_frame: int | None = None  # frames covered by the last checkpoint saved
+    checkpoint_path: Path | None = None
 
     def lines(self) -> list[str]:
-        def median(values):
-            # The first frame compiles the kernels; it is reported on its own.
-            steady = sorted(values[1:] or values)
-            return steady[len(steady) // 2] if steady else 0.0
-
         s = self.stats
-        return [
+        lines = [
             f"frames        {self.frames} in {self.wall_seconds:.2f} s ({self.frames / max(self.wall_seconds, 1e-9):.1f} fps), "
             f"first frame after {self.first_frame_seconds:.2f} s",
-            f"per frame     simulate {median(self.simulate_ms):.2f} ms, render {median(self.render_ms):.2f} ms (medians)",
+            f"per frame     simulate {self.simulate_ms.median():.2f} ms, render {self.render_ms.median():.2f} ms "
+            "(medians)",
             f"particles     peak {s.get('peak_alive', 0)} live, {s.get('spawned', 0)} spawned, "
             f"{s.get('dropped', 0)} dropped spawns, {s.get('nonfinite', 0)} non-finite",
         ]
+        if self.first:
+            lines.append(f"resumed       after frame {self.first - 1}, from the checkpoint")
+        if self.stopped:
+            last = self.first + self.frames - 1
+            lines.append(f"stopped       by {self.stopped} after frame {last}; every frame on disk is complete")
+        if self.checkpoint_path is not None:
+            lines.append(f"checkpoint    saved after frame {self.checkpoint_frame - 1} in {self.checkpoint_path} "
+                         "(continue with --resume)")
+        return lines
 
 
 class Progress:
@@ -65,15 +77,29 @@ class Progress:
             self.stream.flush()
 
 
-def render_sequence(world: World, frames: int, directory: Path, progress: bool = True) -> RenderSummary:
-    """Step and render ``frames`` frames of ``world`` into ``directory/frame_NNNN.png``."""
+def render_sequence(world: World, frames: int, directory: Path, progress: bool = True,
+                    checkpoint_every: int | None = None, stop=None) -> RenderSummary:
+    """Step and render ``frames`` frames of ``world`` into ``directory/frame_NNNN.png``.
+
+    Frames are numbered from ``world.frame``: 0 for a new world, the
+    checkpoint's frame for one restored with :func:`engine.checkpoint.restore`.
+
+    Args:
+        checkpoint_every: after every frame whose count is a multiple of it,
+            wait for the frames queued so far to reach the disk, then save the
+            world to ``directory/checkpoint.npz`` (:mod:`engine.checkpoint`).
+        stop: an object whose ``requested`` turns true to stop after the
+            current frame (:class:`engine.interrupts.GracefulStop`); a render
+            that keeps checkpoints saves one before it stops.
+    """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    first = world.frame
     bar = Progress(frames) if progress else None
-    summary = RenderSummary(frames=frames, wall_seconds=0.0)
+    summary = RenderSummary(frames=0, wall_seconds=0.0, first=first)
     start = time.perf_counter()
     with FrameWriter(directory) as writer:
-        for index in range(frames):
+        for index in range(first, first + frames):
             t0 = time.perf_counter()
             world.step()
             ti.sync()
@@ -81,23 +107,25 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
             image = world.render()
             t2 = time.perf_counter()
             writer.put(index, image)
-            summary.simulate_ms.append(1e3 * (t1 - t0))
-            summary.render_ms.append(1e3 * (t2 - t1))
-            if index == 0:
+            summary.frames += 1
+            summary.simulate_ms.add(1e3 * (t1 - t0))
+            summary.render_ms.add(1e3 * (t2 - t1))
+            if index == first:
                 summary.first_frame_seconds = t2 - start
             if bar:
-                bar.update(index + 1, world.pool.alive_count())
+                bar.update(index + 1 - first, world.pool.alive_count())
+            stopping = stop is not None and stop.requested
+            if checkpoint_every and ((index + 1) % checkpoint_every == 0 or stopping):
+                writer.flush()  # the checkpoint must never be ahead of the frames on disk
+                summary.checkpoint_path = checkpoint.save(
+                    world, directory / checkpoint.CHECKPOINT_NAME,
+                    extra={"checkpoint_every": checkpoint_every, "frames": first + frames})
+                summary.checkpoint_frame = index + 1
+            if stopping:
+                summary.stopped = getattr(stop, "signal_name", "") or "a stop request"
+                break
     if bar:
         bar.close()
     summary.wall_seconds = time.perf_counter() - start
     summary.stats = world.stats()
-    _remove_stale_frames(directory, frames)
     return summary
-
-
-def _remove_stale_frames(directory: Path, frames: int) -> None:
-    """Delete frames numbered past this render's last, left by a longer earlier run."""
-    index = frames
-    while frame_path(directory, index).exists():
-        frame_path(directory, index).unlink()
-        index += 1

@@ -21,13 +21,18 @@ def test_list_names_every_preset_with_a_description():
     assert all(len(text) > 20 for text in lines.values())
 
 
-def test_show_lists_stages_and_attributes_with_bytes():
-    result = run_cli("show", "fireworks")
+def test_show_lists_stages_attributes_and_parameters():
+    result = run_cli("show", "fireworks", "--set", "capacity=5000")
     assert result.returncode == 0, result.stderr
-    out = result.stdout
-    assert "spawn on death" in out and "render: sprites" in out
-    assert "spring" not in out and "collide" not in out, "fireworks compile no springs and no colliders"
-    assert "bytes per particle" in out and "position" in out
+    stages, _, parameters = result.stdout.partition("\nparameters")
+    assert "spawn on death" in stages and "render: sprites" in stages
+    assert "spring" not in stages and "collide" not in stages, "fireworks compile no springs and no colliders"
+    assert "bytes per particle" in stages and "position" in stages
+    rows = {line.split()[0]: line.split()[1:] for line in parameters.strip().splitlines()[1:]}
+    assert rows["capacity"][:3] == ["5000", "(preset:", "120000)"] and rows["capacity"][-1] == "particles"
+    assert rows["kinds.rocket.mass"] == ["0.3", "kg"]
+    assert rows["emitters.launcher.rate"] == ["1.6", "1/s"]
+    assert rows["gravity"] == ["0,", "-9.81,", "0", "m/s²"]
 
 
 def test_render_writes_numbered_frames_and_a_summary(tmp_path):
