@@ -10,18 +10,19 @@ from .collide import BoxCollider, KillBox, Plane, SphereCollider
 from .distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
-from .forces import Air, Drag, Gravity
+from .forces import Air, Attractor, Drag, Gravity
 from .render import Camera, Dot, Hidden, Sprite
 from .render.looks import Ball, Checker, Floor, Light, Solid, Stripes, Surface, Tube
 from .runtime import init
+from .system import System
 from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
 from .springs import Keyframes, Oscillation, Pin, SpringLayer, SpringNetwork, cloth_grid, grid_index, rope, soft_lattice
 
 __all__ = [
-    "Air", "AlongNormal", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
+    "Air", "AlongNormal", "Attractor", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
     "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
     "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
-    "Stripes", "Surface", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
+    "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
     "soft_lattice",
 ]

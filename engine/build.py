@@ -14,9 +14,11 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import fields
 from .creation import compile_initializer, constant_or_none
 from .distributions import Constant
 from .errors import EmberError
+from .fields import FieldArena
 from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
 from .pool import CATALOG, Attribute, Counter, ParticlePool
@@ -102,12 +104,26 @@ class World:
         self.time = 0.0
         self.frame = 0
         self.integrator = INTEGRATORS[integrator]()
+        # Every field of this world goes into one memory tree (engine.fields),
+        # filled once the tree exists; kernels may run only after that.
+        self.arena = FieldArena()
+        with self.arena:
+            self._allocate(scene, width, height)
+        self.arena.release_with(self)
+        self.seed[None] = np.uint32(scene.seed if seed is None else seed)
+        self.pool.reset(self.networks.node_count if self.networks is not None else 0)
+        if self.networks is not None:
+            self.networks.place_nodes({scene.kind_index(n.kind): self._initializers[scene.kind_index(n.kind)]
+                                       for n in scene.networks})
+        self.peak_alive = self.pool.alive_count()
+
+    def _allocate(self, scene: Scene, width: int, height: int) -> None:
+        """Declare every field and compile every stage's functions (no kernel runs here)."""
         attributes = plan_attributes(scene)
         custom = plan_custom_attributes(scene)
         trail_count = sum(len(k.trails) for k in scene.kinds)
         self.pool = ParticlePool(scene.capacity, attributes, trail_count, custom)
-        self.seed = ti.field(ti.u32, ())
-        self.seed[None] = np.uint32(scene.seed if seed is None else seed)
+        self.seed = fields.scalar(ti.u32)
         streams = StreamAllocator()
         defaults = {name: Constant((0.0,) * a.dim if a.dim > 1 else 0.0) for name, a in custom.items()}
         initializers = []
@@ -116,7 +132,8 @@ class World:
             if missing:
                 kind = _with_attributes(kind, missing)
             initializers.append(compile_initializer(kind, index, self.pool, streams, self.seed))
-        self.networks = self._networks(initializers)
+        self._initializers = initializers
+        self.networks = self._networks()
         self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
                                    self._rules(streams, initializers))
         network_kinds = scene.network_kinds
@@ -132,12 +149,11 @@ class World:
                                              floor=scene.floor, balls=scene.props)
         looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
         self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer, self.geometry)
-        self.peak_alive = self.pool.alive_count()
 
     # -- compile --------------------------------------------------------------
 
-    def _networks(self, initializers: list) -> NetworkStage | None:
-        """Reserve the first slots for spring-network nodes and place them."""
+    def _networks(self) -> NetworkStage | None:
+        """The stage of the scene's spring networks, whose nodes take the first slots."""
         scene = self.scene
         if not scene.networks:
             return None
@@ -151,10 +167,8 @@ class World:
         colliders = [c.collide_func() for c in scene.colliders]
         stage = NetworkStage(self.pool, scene.networks, [scene.kind_index(n.kind) for n in scene.networks],
                              scene.gravity.acceleration, scene.air, colliders, collides, node_drag,
-                             scene.substeps, scene.dt)
-        self.pool.reset(stage.node_count)
-        stage.place_nodes({scene.kind_index(n.kind): initializers[scene.kind_index(n.kind)] for n in scene.networks},
-                          node_kinds)
+                             scene.substeps, scene.dt, integrator=self.integrator,
+                             field_terms=[f.term() for f in scene.forces], node_kinds=node_kinds)
         return stage
 
     def _events(self, streams: StreamAllocator, initializers: list) -> list[EmissionEvent]:
@@ -192,19 +206,22 @@ class World:
             rules_by_kind.append(rules)
         return rules_by_kind
 
+    def _field_terms(self) -> list:
+        terms = [self.scene.gravity.term()] if self.scene.gravity.active else []
+        return terms + [f.term() for f in self.scene.forces]
+
     def _motion(self, kind) -> KindMotion:
         scene = self.scene
-        accelerations, relaxations, names = [], [], []
-        if scene.gravity.active:
-            accelerations.append(scene.gravity.acceleration_func())
-            names.append("gravity")
+        accelerations = self._field_terms()
+        names = [t.name for t in accelerations]
+        drags = []
         if kind.drag is not None and kind.drag.factor(scene.air) > 0:
-            relaxations.append(kind.drag.exact_update_func(scene.air))
-            names.append("drag (exact quadratic sub-step)")
+            drags.append(kind.drag.term(scene.air))
+            names.append("drag (explicit while mild, exact sub-step when stiff)")
         names.append(f"integrate: {self.integrator.name}")
         colliders = [c.collide_func() for c in scene.colliders] if kind.collides else []
         names += [f"collide: {c.name}" for c in scene.colliders] if kind.collides else []
-        return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, relaxations),
+        return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, drags),
                           colliders, kind.die_on_contact, bool(kind.on_contact) and not kind.die_on_contact,
                           names)
 

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .errors import EmberError
+from .integrate import INTEGRATORS
 
 #: Largest image side accepted [px].
 MAX_SIDE = 16384
@@ -59,6 +60,10 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("preset")
     show.add_argument("--arch", default="cpu")
     _add_override_options(show)
+    report = commands.add_parser("report", help="integrators' error against run time, and their stability")
+    report.add_argument("--out", default="renders/report", help="output folder (default renders/report)")
+    report.add_argument("--quick", action="store_true", help="fewer repeats and shorter drift runs (about a minute)")
+    report.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     render = commands.add_parser("render", help="render a preset to PNG frames")
     render.add_argument("preset", help="a preset name (see `ember list`) or a path to an effect .py file")
     render.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
@@ -69,6 +74,10 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--arch", default="auto", help="auto, cpu, gpu, cuda, vulkan or metal (default auto)")
     render.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     render.add_argument("--quiet", action="store_true", help="no progress bar")
+    render.add_argument("--substeps", default="auto",
+                        help="substeps per frame, or auto (default): enough for the stiffest spring's stability bound")
+    render.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
+                        help=f"time integrator: {', '.join(INTEGRATORS)} (default: the preset's, symplectic-euler)")
     _add_override_options(render)
     render.add_argument("--overwrite", action="store_true",
                         help="replace the frames (and checkpoint) an earlier render left in the output folder")
@@ -129,6 +138,18 @@ def _show(args) -> int:
     return 0
 
 
+def _report(args) -> int:
+    from . import runtime
+    from .report import write_report
+
+    out = Path(args.out)
+    check_output_dir(out)
+    runtime.init("cpu", threads=args.threads)
+    write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {out / 'runs.csv'}, {out / 'summary.md'} and the work-precision plots")
+    return 0
+
+
 def _render(args) -> int:
     from .render_job import execute, prepare
 
@@ -139,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ember`` console script; returns the exit code."""
     try:
         args = _parser().parse_args(argv)
-        handler = {"list": lambda a: _list(), "show": _show, "render": _render}[args.command]
+        handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report}[args.command]
         return handler(args)
     except EmberError as error:
         if getattr(error, "details", ""):

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import taichi as ti
 
+from . import fields
+
 from .pool import Counter, ParticlePool, SlotState
 from .rng import uniform01
 
@@ -109,14 +111,14 @@ class Lifecycle:
         emitted = {e.kind_index: e.initialize for e in events}
         self.emitted_kinds = sorted(emitted.items())
         self.block_count = (pool.capacity + BLOCK - 1) // BLOCK
-        self.block_requests = ti.field(ti.i32, self.block_count)
-        self.block_quiet = ti.field(ti.i32, self.block_count)
-        self.block_parents = ti.field(ti.i32, self.block_count)
+        self.block_requests = fields.scalar(ti.i32, self.block_count)
+        self.block_quiet = fields.scalar(ti.i32, self.block_count)
+        self.block_parents = fields.scalar(ti.i32, self.block_count)
         # Children each slot asked for in phase 2; only scenes with spawn rules.
-        self.request_count = ti.field(ti.i32, pool.capacity) if self.has_particle_requests else None
-        self.event_first = ti.field(ti.i32, len(events) + 1)
+        self.request_count = fields.scalar(ti.i32, pool.capacity) if self.has_particle_requests else None
+        self.event_first = fields.scalar(ti.i32, len(events) + 1)
         # [0] requests this frame, [1] free-stack top before, [2] quiet deaths, [3] parent deaths.
-        self.frame_totals = ti.field(ti.i32, 4)
+        self.frame_totals = fields.scalar(ti.i32, 4)
 
     @property
     def scratch_bytes_per_slot(self) -> int:

@@ -19,6 +19,8 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
+from . import fields
+
 
 class SlotState(IntEnum):
     """What occupies a slot. Values above ALIVE are deaths awaiting release."""
@@ -99,17 +101,16 @@ class ParticlePool:
         self.trail_emitted = [self._allocate(CATALOG["trail_emitted"]) for _ in range(trail_count)]
         self.custom = {name: self._allocate(a) for name, a in (custom or {}).items()}
         self.custom_attributes = dict(custom or {})
-        self.state = ti.field(ti.u8, capacity)
-        self.free_stack = ti.field(ti.i32, capacity)
-        self.free_top = ti.field(ti.i32, ())
-        self.counters = ti.field(ti.i64, len(Counter))
-        self.reserved = 0
-        self.reset(0)
+        self.state = fields.scalar(ti.u8, capacity)
+        self.free_stack = fields.scalar(ti.i32, capacity)
+        self.free_top = fields.scalar(ti.i32, ())
+        self.counters = fields.scalar(ti.i64, len(Counter))
+        self.reserved = 0  # call reset() once the fields exist (see engine.fields)
 
     def _allocate(self, attribute: Attribute):
         if attribute.dim == 1:
-            return ti.field(attribute.dtype, self.capacity)
-        return ti.Vector.field(attribute.dim, attribute.dtype, self.capacity)
+            return fields.scalar(attribute.dtype, self.capacity)
+        return fields.vector(attribute.dim, attribute.dtype, self.capacity)
 
     @property
     def bytes_per_particle(self) -> int:

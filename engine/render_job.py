@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import checkpoint
+from .limits import resolve_substeps
 from .errors import EffectError, EmberError, raise_all
 from .render.output import existing_frames, frame_index, frame_path, remove_frames, remove_partial_files
 from .spec import Scene
@@ -157,6 +158,10 @@ def prepare(args) -> RenderJob:
     frames = args.frames or extra.get("frames") or max(1, round(scene.duration * scene.fps))
     checkpoint_every = args.checkpoint_every or extra.get("checkpoint_every")
     integrator = getattr(args, "integrator", None)
+    try:
+        scene = resolve_substeps(scene, integrator or "symplectic-euler", getattr(args, "substeps", "auto"))
+    except EmberError as error:
+        problems.append(str(error))
     if header and width is not None:
         expected = {"scene": scene_digest(scene), "width": width, "height": height,
                     "seed": seed if seed is not None else scene.seed}

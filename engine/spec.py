@@ -21,7 +21,7 @@ from .collide import COLLIDERS, KillBox, Plane
 from .distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
-from .forces import Air, Drag, Gravity
+from .forces import FORCE_FIELDS, Air, Drag, Gravity
 from .pool import CATALOG
 from .render.camera import Camera
 from .render.looks import NETWORK_LOOKS, Ball, Floor, Hidden, Light, Sprite, Surface, Tube, check_look
@@ -220,6 +220,7 @@ class Scene:
             1 / (fps · substeps) [s].
         duration: default length [s]; ``ember render`` renders
             ``round(duration · fps)`` frames unless told otherwise.
+        forces: force fields acting on every particle and node (:class:`Attractor`).
         networks: spring networks (cloth, ropes, soft solids); their nodes are
             particles of their kind, placed at the start and never released.
         bounds: particles leaving this box die.
@@ -240,6 +241,7 @@ class Scene:
     gravity: object = field(default_factory=Gravity)
     air: Air = field(default_factory=Air)
     colliders: tuple = ()
+    forces: tuple = ()
     networks: tuple = ()
     bounds: KillBox | None = None
     fps: float = 30.0
@@ -269,7 +271,7 @@ class Scene:
         object.__setattr__(self, "background", checks.vec3("background", self.background))
         if self.background_top is not None:
             object.__setattr__(self, "background_top", checks.vec3("background_top", self.background_top))
-        for label in ("kinds", "emitters", "colliders", "networks", "props"):
+        for label in ("kinds", "emitters", "colliders", "forces", "networks", "props"):
             object.__setattr__(self, label, tuple(getattr(self, label)))
         names = [k.name for k in self.kinds]
         if not names:
@@ -282,6 +284,9 @@ class Scene:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
         self._check_networks()
+        for force in self.forces:
+            if not isinstance(force, FORCE_FIELDS):
+                raise EmberError(f"forces must be one of {', '.join(f.__name__ for f in FORCE_FIELDS)}, got {force!r}")
         for prop in self.props:
             if not isinstance(prop, Ball):
                 raise EmberError(f"props must hold Ball values, got {prop!r}")

@@ -1,13 +1,15 @@
 """Checkpoints: a restored world continues bit for bit; mismatched or damaged files are refused."""
 
 import hashlib
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 import engine
 from engine import Burst, Emitter, ParticleKind, Plane, Scene, Spawn, Trail, Uniform, checkpoint
-from engine.discovery import load_scene
 from engine.errors import EmberError
 from engine.params import apply_overrides
 
@@ -39,51 +41,83 @@ def run(world, frames):
     return hashes, world.stats()
 
 
-@pytest.mark.parametrize("name", PRESETS)
-def test_restore_continues_bit_for_bit(name, tmp_path):
+#: Run in a process of its own: a spring-network build takes a dozen of the 512
+#: field trees Taichi allows one process, and the test session needs its share.
+RESTORE_EVERY_PRESET = """
+import hashlib, json, sys
+import engine
+from engine import checkpoint
+
+def run(world, frames):
+    hashes = []
+    for _ in range(frames):
+        world.step()
+        hashes.append(hashlib.sha256(world.render().tobytes()).hexdigest())
+    return hashes, world.stats()
+
+engine.init("cpu")
+directory, width, height, names = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
+report = {}
+for name in names:
     scene = load_scene(name)
-    world = engine.build(scene, WIDTH, HEIGHT, seed=5)
-    # Far enough in that every preset is busy: rockets near their fuse, droplets splashing, cloth falling.
+    world = engine.build(scene, width, height, seed=5)
+    # Far enough in that every preset is busy: rockets near their fuse, droplets splashing, a rope swinging.
     lead = max(3, round(0.18 * scene.duration * scene.fps))
     for _ in range(lead):
         world.step()
-    path = checkpoint.save(world, tmp_path / "state.npz")
-    assert not list(tmp_path.glob("*.tmp"))
+    path = checkpoint.save(world, f"{directory}/{name}.npz")
     first, stats = run(world, 10)
     # Restoring rewinds every field and the clock: the same world retraces its steps exactly.
     header = checkpoint.restore(world, path)
-    assert header["frame"] == lead and world.frame == lead
     again, stats_again = run(world, 10)
-    assert again == first and stats_again == stats
-    assert len(set(first)) > 1, "the frames should change"
+    report[name] = {"frame": header["frame"], "lead": lead, "same": again == first and stats_again == stats,
+                    "distinct": len(set(first))}
+print(json.dumps(report))
+"""
 
 
-def test_state_covers_the_pool_free_list_rng_and_lifecycle():
-    world = engine.build(load_scene("fireworks"), WIDTH, HEIGHT)
-    fields = checkpoint.state_fields(world)
+def test_restore_continues_bit_for_bit_in_every_kind_of_scene(tmp_path):
+    result = subprocess.run([sys.executable, "-c", RESTORE_EVERY_PRESET, str(tmp_path), str(WIDTH), str(HEIGHT),
+                             *PRESETS], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    for name in PRESETS:
+        assert report[name]["frame"] == report[name]["lead"], name
+        assert report[name]["same"], f"{name}: restored frames differ"
+        assert report[name]["distinct"] > 1, f"{name}: the frames should change"
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.fixture(scope="module")
+def small_world():
+    return engine.build(small_scene(), WIDTH, HEIGHT)
+
+
+def test_state_covers_the_pool_free_list_rng_and_lifecycle(small_world):
+    fields = checkpoint.state_fields(small_world)
     for name in ("pool.position", "pool.state", "pool.free_stack", "pool.free_top", "pool.counters", "seed",
-                 "pool.trail_emitted[0]", "lifecycle.event_first"):
+                 "pool.trail_emitted[0]", "lifecycle.event_first", "lifecycle.request_count"):
         assert name in fields, name
     assert not any(n.startswith(("framebuffer", "renderer", "geometry")) for n in fields)
 
 
-def test_a_fresh_world_resumes_where_the_first_left_off(tmp_path):
-    scene = small_scene()
-    world = engine.build(scene, WIDTH, HEIGHT)
+def test_a_fresh_world_resumes_where_the_first_left_off(small_world, tmp_path):
+    world = small_world
+    world.pool.reset(0)
+    world.time, world.frame, world.peak_alive = 0.0, 0, 0
     for _ in range(20):
         world.step()
     checkpoint.save(world, tmp_path / "state.npz")
     expected, _ = run(world, 6)
-    fresh = engine.build(scene, WIDTH, HEIGHT)
+    fresh = engine.build(small_scene(), WIDTH, HEIGHT)
     checkpoint.restore(fresh, tmp_path / "state.npz")
-    assert fresh.frame == 20 and fresh.time == pytest.approx(20 / scene.fps, abs=1e-12)
+    assert fresh.frame == 20 and fresh.time == pytest.approx(20 / fresh.scene.fps, abs=1e-12)
     assert run(fresh, 6)[0] == expected and world.stats()["spawned"] > 100
 
 
-def test_mismatched_checkpoints_are_refused_with_every_reason(tmp_path):
-    scene = small_scene()
-    world = engine.build(scene, WIDTH, HEIGHT)
-    world.step()
+def test_mismatched_checkpoints_are_refused_with_every_reason(small_world, tmp_path):
+    world = small_world
+    scene = world.scene
     path = checkpoint.save(world, tmp_path / "state.npz")
     other = engine.build(apply_overrides(scene, {"capacity": 1000}), WIDTH + 1, HEIGHT, seed=9)
     with pytest.raises(EmberError) as caught:
@@ -92,6 +126,7 @@ def test_mismatched_checkpoints_are_refused_with_every_reason(tmp_path):
     assert any("other scene parameters" in p for p in problems)
     assert any("width 48, not 49" in p for p in problems) and any("seed 0, not 9" in p for p in problems)
     assert other.frame == 0, "nothing was restored"
+    assert checkpoint.restore(world, path)["frame"] == world.frame
     # The same settings but another field layout (the checkpoint of another build) is refused too.
     forged = tmp_path / "forged.npz"
     data = dict(np.load(path))
@@ -111,10 +146,11 @@ def test_damaged_checkpoints_are_one_line_errors(tmp_path):
         checkpoint.read_header(tmp_path / "missing.npz")
 
 
-def test_a_failed_save_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
-    world = engine.build(small_scene(), WIDTH, HEIGHT)
+def test_a_failed_save_keeps_the_previous_checkpoint(small_world, tmp_path, monkeypatch):
+    world = small_world
     world.step()
     path = checkpoint.save(world, tmp_path / "state.npz")
+    saved_at = world.frame
     before = path.read_bytes()
     world.step()
 
@@ -125,4 +161,4 @@ def test_a_failed_save_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         checkpoint.save(world, path)
     assert path.read_bytes() == before and not list(tmp_path.glob("*.tmp"))
-    assert checkpoint.read_header(path)["frame"] == 1
+    assert checkpoint.read_header(path)["frame"] == saved_at

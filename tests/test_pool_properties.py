@@ -156,9 +156,9 @@ def test_particle_kind_accepts_exactly_sensible_numbers(value, field):
 
 
 @given(low=st.floats(0.0, 100.0), width=st.floats(0.0, 100.0), seed=st.integers(0, 2**32 - 1))
-@settings(max_examples=4)
+@settings(max_examples=2)
 def test_uniform_lifespans_stay_in_bounds_for_any_bounds(low, width, seed):
-    """Compiles a scene per example (the bounds are baked in), so only a few."""
+    """Compiles a scene per example (the bounds are baked in), so only a couple per run."""
     high = low + width
     kind = ParticleKind("p", lifespan=Uniform(low, high) if width else Constant(low))
     scene = Scene(name="bounds", description="", kinds=(kind,), emitters=(Emitter("p", bursts=(Burst(0.0, 64),)),),

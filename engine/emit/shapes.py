@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from .. import fields
+
 from .. import checks
 from ..distributions import basis_of, cap_direction_in_frame
 from ..errors import EmberError
@@ -201,10 +203,10 @@ class MeshSurface:
         count = len(areas)
         cdf = np.cumsum(areas) / areas.sum()
         cdf[-1] = 1.0
-        corner_field = ti.Vector.field(3, ti.f32, shape=(count, 3))
-        corner_field.from_numpy(corners.astype(np.float32))
-        cdf_field = ti.field(ti.f32, shape=count)
-        cdf_field.from_numpy(cdf.astype(np.float32))
+        corner_field = fields.vector(3, ti.f32, shape=(count, 3))
+        fields.fill(corner_field, corners.astype(np.float32))
+        cdf_field = fields.scalar(ti.f32, shape=count)
+        fields.fill(cdf_field, cdf.astype(np.float32))
 
         @ti.func
         def sample(seed: ti.u32, key: ti.u32):

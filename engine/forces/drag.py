@@ -18,8 +18,10 @@ from dataclasses import dataclass
 import taichi as ti
 
 from .. import checks
+from .terms import DragTerm
 
 vec3 = ti.math.vec3
+mat3 = ti.math.mat3
 
 
 @dataclass(frozen=True)
@@ -91,22 +93,58 @@ class Drag:
 
     def exact_update_func(self, air: Air):
         """``relax(x, v, m, t, dt) -> v``: the exact quadratic-drag sub-step [m/s]."""
-        factor, wind_at = self.factor(air), air.wind_func()
-
-        @ti.func
-        def relax(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> vec3:
-            wind = wind_at(x, t)
-            relative = v - wind
-            # v_rel / (1 + k |v_rel| dt): exact along the direction, never reverses.
-            return wind + relative / (1.0 + (factor / m) * relative.norm() * dt)
-        return relax
+        return drag_term(self.factor(air), air).relax
 
     def acceleration_func(self, air: Air):
         """``accelerate(x, v, m, t) -> vec3`` [m/s²], the explicit form."""
-        factor, wind_at = self.factor(air), air.wind_func()
+        return drag_term(self.factor(air), air).accelerate
 
-        @ti.func
-        def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
-            relative = v - wind_at(x, t)
-            return -(factor / m) * relative.norm() * relative
-        return accelerate
+    def term(self, air: Air) -> DragTerm:
+        """Every form of this drag, for the integrators."""
+        return drag_term(self.factor(air), air)
+
+
+@ti.func
+def drag_acceleration(u: vec3, k: ti.f32) -> vec3:
+    """−k |u| u: quadratic drag on relative velocity u [m/s] with k = ½ ρ c_d a / m [1/m]."""
+    return -k * u.norm() * u
+
+
+@ti.func
+def drag_relax(u: vec3, k: ti.f32, dt: ti.f32) -> vec3:
+    """The exact drag sub-step of relative velocity u over dt: u / (1 + k |u| dt)."""
+    return u / (1.0 + k * u.norm() * dt)
+
+
+@ti.func
+def drag_jacobian(u: vec3, k: ti.f32) -> mat3:
+    """∂(−k |u| u)/∂u = −k (|u| I + u uᵀ / |u|) [1/s]."""
+    speed = u.norm()
+    j = mat3(0.0)
+    if speed > 0.0:
+        j = -k * (speed * ti.Matrix.identity(ti.f32, 3) + u.outer_product(u) / speed)
+    return j
+
+
+def drag_term(factor: float, air: Air) -> DragTerm:
+    """The :class:`DragTerm` of drag ½ ρ c_d a = ``factor`` [kg/m] in ``air``."""
+    wind_at = air.wind_func()
+
+    @ti.func
+    def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+        return drag_acceleration(v - wind_at(x, t), factor / m)
+
+    @ti.func
+    def relax(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> vec3:
+        wind = wind_at(x, t)
+        return wind + drag_relax(v - wind, factor / m, dt)
+
+    @ti.func
+    def rate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> ti.f32:
+        return (factor / m) * (v - wind_at(x, t)).norm()
+
+    @ti.func
+    def jacobian_v(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+        return drag_jacobian(v - wind_at(x, t), factor / m)
+
+    return DragTerm("drag", accelerate, relax, rate, jacobian_v)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from .. import checks
+from .terms import AccelerationTerm
 
 vec3 = ti.math.vec3
 
@@ -31,3 +32,7 @@ class Gravity:
         def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
             return vec3(g)
         return accelerate
+
+    def term(self) -> AccelerationTerm:
+        """Gravity for the integrators: constant, so its Jacobian is zero."""
+        return AccelerationTerm("gravity", self.acceleration_func())

@@ -3,16 +3,17 @@
     v += (f / m) dt
     x += v dt          (with the *new* velocity)
 
-First order, and for an undamped spring stable for ω dt < 2 with bounded
-energy (``shared/NOTES.md``). Drag is applied between the two lines as its
-exact sub-step (:mod:`engine.forces.drag`), so it stays stable for any
-|v|·dt.
+First order; for an undamped spring stable for ω dt < 2 with bounded energy
+(``shared/NOTES.md``). Drag is applied between the two lines as its exact
+sub-step (Lie splitting), which keeps the method first order and makes drag
+stable for any |v|·dt.
 """
-
 
 from dataclasses import dataclass
 
 import taichi as ti
+
+from .common import drag_functions, summed_acceleration
 
 vec3 = ti.math.vec3
 
@@ -22,28 +23,39 @@ class SymplecticEuler:
     """The default integrator: one force evaluation per step."""
 
     name: str = "symplectic-euler"
+    order: int = 1
     force_evaluations: int = 1
+    #: ω dt bound of an undamped spring (None: unconditionally stable).
+    stability_limit: float | None = 2.0
 
-    def particle_step_func(self, accelerations: list, relaxations: list):
-        """Compile a single-particle step.
-
-        Args:
-            accelerations: ``accelerate(x, v, m, t) -> vec3`` functions, summed.
-            relaxations: ``relax(x, v, m, t, dt) -> vec3`` exact velocity sub-steps
-                (drag), applied in order after the kick.
-
-        Returns:
-            ``step(x, v, m, t, dt) -> (x, v)``.
-        """
+    def particle_step_func(self, accelerations: list, drags: list):
+        """``step(x, v, m, t, dt) -> (x, v)`` for one independent particle."""
+        accelerate = summed_acceleration(accelerations)
+        _explicit, _stiff, relax, _jv = drag_functions(drags)
 
         @ti.func
         def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
-            a = vec3(0.0)
-            for accelerate in ti.static(accelerations):
-                a += accelerate(x, v, m, t)
-            v += a * dt
-            for relax in ti.static(relaxations):
-                v = relax(x, v, m, t, dt)
+            v += accelerate(x, v, m, t) * dt
+            v = relax(x, v, m, t, dt)
             x += v * dt
             return x, v
         return step
+
+    def network_substep(self, stage):
+        """One substep of every network node (see :class:`engine.springs.stage.NetworkStage`)."""
+
+        @ti.func
+        def substep(t: ti.f32, dt: ti.f32):
+            p = stage.pool
+            stage.compute_forces(p.position, p.velocity, t)
+            for i in range(stage.node_count):
+                if stage.alive(i):
+                    x, v = p.position[i], p.velocity[i]
+                    if stage.driven(i, t):
+                        x, v = stage.pin_target(i, t + dt)
+                    else:
+                        v += stage.force_on(i, p.position, t) / stage.node_mass[i] * dt
+                        v = stage.drag_relax(i, x, v, t, dt)
+                        x += v * dt
+                    stage.finish_node(i, x, v)
+        return substep

@@ -12,6 +12,8 @@ banding, and clears the accumulator, all in one launch.
 import numpy as np
 import taichi as ti
 
+from .. import fields
+
 from ..rng import mix32
 
 vec3 = ti.math.vec3
@@ -50,17 +52,16 @@ class Framebuffer:
         self.width = width
         self.height = height
         self.has_geometry = geometry
-        self.accum = ti.Vector.field(3, ti.i32, shape=(height, width))
+        self.accum = fields.vector(3, ti.i32, shape=(height, width))
         if geometry:
             # The opaque layer (:mod:`engine.render.geometry`): colour premultiplied
             # by coverage, and the share of each pixel it covers.
-            self.geometry_color = ti.Vector.field(3, ti.f32, shape=(height, width))
-            self.geometry_coverage = ti.field(ti.f32, shape=(height, width))
-        self.image = ti.Vector.field(3, ti.u8, shape=(height, width))
-        self.srgb_table = ti.field(ti.f32, SRGB_TABLE_SIZE + 1)
+            self.geometry_color = fields.vector(3, ti.f32, shape=(height, width))
+            self.geometry_coverage = fields.scalar(ti.f32, shape=(height, width))
+        self.image = fields.vector(3, ti.u8, shape=(height, width))
+        self.srgb_table = fields.scalar(ti.f32, SRGB_TABLE_SIZE + 1)
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
-        self.srgb_table.from_numpy((255.0 * srgb_encode(grid)).astype(np.float32))
-        self.clear()
+        fields.fill(self.srgb_table, (255.0 * srgb_encode(grid)).astype(np.float32))
 
     @ti.kernel
     def clear(self):

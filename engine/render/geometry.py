@@ -21,6 +21,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import fields
+
 from ..pool import ParticlePool, SlotState
 from .framebuffer import Framebuffer
 from .looks import Checker, Solid, Stripes, Surface, Tube
@@ -104,32 +106,32 @@ class GeometryRenderer:
                 self.tubes.append((look.radius, look.color))
         self.triangle_count = int(sum(len(t) for t in triangles))
         self.segment_count = int(sum(len(s) for s in segments))
-        self.triangle_nodes = ti.Vector.field(3, ti.i32, max(self.triangle_count, 1))
-        self.triangle_look = ti.field(ti.i32, max(self.triangle_count, 1))
-        self.segment_nodes = ti.Vector.field(2, ti.i32, max(self.segment_count, 1))
-        self.segment_look = ti.field(ti.i32, max(self.segment_count, 1))
+        self.triangle_nodes = fields.vector(3, ti.i32, max(self.triangle_count, 1))
+        self.triangle_look = fields.scalar(ti.i32, max(self.triangle_count, 1))
+        self.segment_nodes = fields.vector(2, ti.i32, max(self.segment_count, 1))
+        self.segment_look = fields.scalar(ti.i32, max(self.segment_count, 1))
         if self.triangle_count:
             all_triangles = np.concatenate(triangles)
-            self.triangle_nodes.from_numpy(all_triangles.astype(np.int32))
-            self.triangle_look.from_numpy(np.concatenate(triangle_look).astype(np.int32))
+            fields.fill(self.triangle_nodes, all_triangles.astype(np.int32))
+            fields.fill(self.triangle_look, np.concatenate(triangle_look).astype(np.int32))
             # Smooth shading: each node's normal is the area-weighted mean of its
             # triangles' normals, gathered through a fixed adjacency list.
             from ..springs.stage import adjacency
 
             start, rows, _corners = adjacency(len(uvs), all_triangles)
-            self.node_triangle_start = ti.field(ti.i32, len(start))
-            self.node_triangle_start.from_numpy(start)
-            self.node_triangle = ti.field(ti.i32, max(len(rows), 1))
-            self.node_triangle.from_numpy(rows)
-            self.node_normal = ti.Vector.field(3, ti.f32, len(uvs))
-            self.triangle_normal = ti.Vector.field(3, ti.f32, self.triangle_count)
+            self.node_triangle_start = fields.scalar(ti.i32, len(start))
+            fields.fill(self.node_triangle_start, start)
+            self.node_triangle = fields.scalar(ti.i32, max(len(rows), 1))
+            fields.fill(self.node_triangle, rows)
+            self.node_normal = fields.vector(3, ti.f32, len(uvs))
+            self.triangle_normal = fields.vector(3, ti.f32, self.triangle_count)
         if self.segment_count:
-            self.segment_nodes.from_numpy(np.concatenate(segments).astype(np.int32))
-            self.segment_look.from_numpy(np.concatenate(segment_look).astype(np.int32))
-        self.node_uv = ti.Vector.field(2, ti.f32, len(uvs))
-        self.node_uv.from_numpy(uvs)
-        self.visibility = ti.field(ti.u64, shape=(self.height, self.width))
-        self.sample_depth = ti.field(ti.f32, shape=(self.height, self.width))
+            fields.fill(self.segment_nodes, np.concatenate(segments).astype(np.int32))
+            fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
+        self.node_uv = fields.vector(2, ti.f32, len(uvs))
+        fields.fill(self.node_uv, uvs)
+        self.visibility = fields.scalar(ti.u64, shape=(self.height, self.width))
+        self.sample_depth = fields.scalar(ti.f32, shape=(self.height, self.width))
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
         self.balls = [(b.center, b.radius, _pattern_func(b.pattern)) for b in balls]

@@ -25,12 +25,17 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import fields
+
 from ..forces.aerodynamics import triangle_air_force
+from ..forces.drag import drag_acceleration, drag_jacobian, drag_relax
 from ..forces.spring import spring_damper_force
+from ..forces.terms import EXPLICIT_DRAG_LIMIT
 from ..pool import Counter, ParticlePool, SlotState
 from .network import Keyframes, Oscillation
 
 vec3 = ti.math.vec3
+mat3 = ti.math.mat3
 
 #: node_pin values: free nodes, and nodes held where they started.
 FREE, FIXED = -1, -2
@@ -40,6 +45,8 @@ FREE, FIXED = -1, -2
 #: launching per substep and 0.55 ms serially; the 1600-node cloth at 40
 #: substeps 16.2 ms against 7.9 ms.
 SERIAL_WORK_LIMIT = 100_000
+#: Networks this small always run serially, however many steps are asked for.
+SERIAL_NODE_LIMIT = 64
 
 
 def adjacency(count: int, items: np.ndarray):
@@ -95,8 +102,12 @@ class NetworkStage:
     """
 
     def __init__(self, pool: ParticlePool, networks, kind_indices, gravity, air, colliders, collides,
-                 node_drag, substeps: int, dt: float):
+                 node_drag, substeps: int, dt: float, integrator=None, field_terms=(), node_kinds=None):
+        from ..integrate import SymplecticEuler
+
         self.pool = pool
+        self.integrator = integrator or SymplecticEuler()
+        self.field_terms = list(field_terms)  # AccelerationTerms acting on every node (attractors)
         self.networks = list(networks)
         self.substeps, self.dt = substeps, dt
         offsets = np.cumsum([0] + [n.node_count for n in networks])
@@ -118,14 +129,14 @@ class NetworkStage:
         self.springs_np, self.triangles_np = springs.astype(np.int64), triangles.astype(np.int64)
 
         n = max(self.node_count, 1)
-        self.node_mass = ti.field(ti.f32, n)
-        self.node_home = ti.Vector.field(3, ti.f32, n)  # starting position: the origin of pin paths
-        self.node_pin = ti.field(ti.i32, n)
-        self.node_collides = ti.field(ti.u8, n)
-        self.node_force = ti.Vector.field(3, ti.f32, n)
-        self.node_mass.from_numpy(cat([n.masses for n in networks]).astype(np.float32))
-        self.node_home.from_numpy(cat([n.positions for n in networks]).astype(np.float32).reshape(-1, 3))
-        self.node_collides.from_numpy(np.asarray(collides, np.uint8).reshape(-1) if self.node_count
+        self.node_mass = fields.scalar(ti.f32, n)
+        self.node_home = fields.vector(3, ti.f32, n)  # starting position: the origin of pin paths
+        self.node_pin = fields.scalar(ti.i32, n)
+        self.node_collides = fields.scalar(ti.u8, n)
+        self.node_force = fields.vector(3, ti.f32, n)
+        fields.fill(self.node_mass, cat([n.masses for n in networks]).astype(np.float32))
+        fields.fill(self.node_home, cat([n.positions for n in networks]).astype(np.float32).reshape(-1, 3))
+        fields.fill(self.node_collides, np.asarray(collides, np.uint8).reshape(-1) if self.node_count
                                       else np.zeros(1, np.uint8))
         self.paths = []
         pin = np.full(n, FREE, np.int32)
@@ -140,56 +151,74 @@ class NetworkStage:
                     self.paths.append(_path_func(p.path))
                 if p.release is not None:
                     release[index] = p.release
-        self.node_pin.from_numpy(pin)
-        self.node_release = ti.field(ti.f32, n)  # time a pin lets go [s]
-        self.node_release.from_numpy(release)
+        fields.fill(self.node_pin, pin)
+        self.node_release = fields.scalar(ti.f32, n)  # time a pin lets go [s]
+        fields.fill(self.node_release, release)
         if self.has_drag:
-            self.node_drag = ti.field(ti.f32, n)
-            self.node_drag.from_numpy(np.asarray(node_drag, np.float32))
+            self.node_drag = fields.scalar(ti.f32, n)
+            fields.fill(self.node_drag, np.asarray(node_drag, np.float32))
+        # Scratch state for multi-stage integrators (Verlet, RK4).
+        for name in ("scratch_x", "scratch_v", "scratch_w", "sum_x", "sum_v", "stage_x", "stage_v"):
+            setattr(self, name, fields.vector(3, ti.f32, n))
+        self.split = fields.scalar(ti.i32, n)
+        self._node_kind = fields.scalar(ti.i32, n)
+        self._node_velocity = fields.vector(3, ti.f32, n)
+        if self.node_count:
+            fields.fill(self._node_kind, np.asarray(node_kinds, np.int32))
+            fields.fill(self._node_velocity, cat([x.velocities for x in networks]).astype(np.float32).reshape(-1, 3))
 
         m = max(self.spring_count, 1)
-        self.spring_ends = ti.Vector.field(2, ti.i32, m)
-        self.spring_rest = ti.field(ti.f32, m)
-        self.spring_k = ti.field(ti.f32, m)
-        self.spring_kd = ti.field(ti.f32, m)
-        self.spring_force = ti.Vector.field(3, ti.f32, m)
+        self.spring_ends = fields.vector(2, ti.i32, m)
+        self.spring_rest = fields.scalar(ti.f32, m)
+        self.spring_k = fields.scalar(ti.f32, m)
+        self.spring_kd = fields.scalar(ti.f32, m)
+        self.spring_force = fields.vector(3, ti.f32, m)
         if self.has_springs:
-            self.spring_ends.from_numpy(springs.astype(np.int32))
-            self.spring_rest.from_numpy(cat([x.rest_lengths for x in networks]).astype(np.float32))
-            self.spring_k.from_numpy(cat([x.stiffness for x in networks]).astype(np.float32))
-            self.spring_kd.from_numpy(cat([x.damping for x in networks]).astype(np.float32))
+            fields.fill(self.spring_ends, springs.astype(np.int32))
+            fields.fill(self.spring_rest, cat([x.rest_lengths for x in networks]).astype(np.float32))
+            fields.fill(self.spring_k, cat([x.stiffness for x in networks]).astype(np.float32))
+            fields.fill(self.spring_kd, cat([x.damping for x in networks]).astype(np.float32))
             start, rows, corners = adjacency(self.node_count, springs)
-            self.node_spring_start = ti.field(ti.i32, len(start))
-            self.node_spring_start.from_numpy(start)
-            self.node_spring = ti.field(ti.i32, len(rows))
-            self.node_spring.from_numpy(rows)
+            self.node_spring_start = fields.scalar(ti.i32, len(start))
+            fields.fill(self.node_spring_start, start)
+            self.node_spring = fields.scalar(ti.i32, len(rows))
+            fields.fill(self.node_spring, rows)
             # The first end receives +f, the second -f.
-            self.node_spring_sign = ti.field(ti.f32, len(rows))
-            self.node_spring_sign.from_numpy(np.where(corners == 0, 1.0, -1.0).astype(np.float32))
+            self.node_spring_sign = fields.scalar(ti.f32, len(rows))
+            fields.fill(self.node_spring_sign, np.where(corners == 0, 1.0, -1.0).astype(np.float32))
 
         t = max(self.triangle_count, 1)
-        self.triangle_nodes = ti.Vector.field(3, ti.i32, t)
-        self.triangle_cd = ti.field(ti.f32, t)
-        self.triangle_force = ti.Vector.field(3, ti.f32, t)
+        self.triangle_nodes = fields.vector(3, ti.i32, t)
+        self.triangle_cd = fields.scalar(ti.f32, t)
+        self.triangle_force = fields.vector(3, ti.f32, t)
         if self.triangle_count:
-            self.triangle_nodes.from_numpy(triangles.astype(np.int32))
-            self.triangle_cd.from_numpy(triangle_cd.astype(np.float32))
+            fields.fill(self.triangle_nodes, triangles.astype(np.int32))
+            fields.fill(self.triangle_cd, triangle_cd.astype(np.float32))
         if self.has_air:
             start, rows, _corners = adjacency(self.node_count, triangles)
-            self.node_triangle_start = ti.field(ti.i32, len(start))
-            self.node_triangle_start.from_numpy(start)
-            self.node_triangle = ti.field(ti.i32, len(rows))
-            self.node_triangle.from_numpy(rows)
+            self.node_triangle_start = fields.scalar(ti.i32, len(start))
+            fields.fill(self.node_triangle_start, start)
+            self.node_triangle = fields.scalar(ti.i32, len(rows))
+            fields.fill(self.node_triangle, rows)
+        damped = bool(self.has_springs and (cat([x.damping for x in networks]) > 0).any())
+        #: Whether any internal force depends on velocity (dampers, air).
+        self.velocity_dependent = damped or self.has_air
+        if hasattr(self.integrator, "network_solver"):  # implicit: a solver with its own fields
+            self._solver = self.integrator.network_solver(self)
+            self._integrator_substep = self._solver.substep_func()
+        else:
+            self._solver = None
+            self._integrator_substep = self.integrator.network_substep(self)
 
-    def place_nodes(self, initializers: list, kind_of_node: np.ndarray) -> None:
-        """Write every node into its reserved slot with its kind's creation rule,
-        the network's position, velocity and mass, and serial = node index."""
-        self._node_kind = ti.field(ti.i32, max(self.node_count, 1))
-        self._node_velocity = ti.Vector.field(3, ti.f32, max(self.node_count, 1))
-        if self.node_count:
-            self._node_kind.from_numpy(kind_of_node.astype(np.int32))
-            self._node_velocity.from_numpy(np.concatenate([n.velocities for n in self.networks]).astype(np.float32))
+    def place_nodes(self, initializers: dict) -> None:
+        """Write every node into its reserved slot with its kind's creation rule
+        (``initializers``: kind index -> initialize), the network's position,
+        velocity and mass, and serial = node index."""
         self._initializers = sorted(initializers.items())
+        self._place()
+
+    def restore_nodes(self) -> None:
+        """Put every node back where :meth:`place_nodes` put it, alive."""
         self._place()
 
     @ti.kernel
@@ -210,44 +239,61 @@ class NetworkStage:
             names.append(f"springs: aerodynamics on {self.triangle_count} triangles")
         if self.paths or (self.node_pin.to_numpy() == FIXED).any():
             names.append("springs: pins")
-        names.append("springs: integrate: symplectic-euler")
+        names.append(f"springs: integrate: {self.integrator.name}")
         if self.has_colliders:
             names.append("springs: collide")
         return names
 
-    # -- force evaluation ---------------------------------------------------
+    # -- what integrators call (see engine/integrate) --------------------------
 
     @ti.func
-    def _alive(self, i: ti.i32) -> ti.i32:
+    def alive(self, i: ti.i32) -> ti.i32:
         return self.pool.state[i] == SlotState.ALIVE
 
     @ti.func
+    def driven(self, i: ti.i32, t: ti.f32) -> ti.i32:
+        """Node i follows its pin at time t (pinned and not yet released)."""
+        return self.node_pin[i] != FREE and t < self.node_release[i]
+
+    @ti.func
+    def compute_forces(self, x: ti.template(), v: ti.template(), t: ti.f32):
+        """The network's internal forces for state (x, v) at time t, stored per spring and triangle."""
+        if ti.static(self.has_springs):
+            self.compute_spring_forces(x, v)
+        if ti.static(self.has_air):
+            self.compute_triangle_forces(x, v, t)
+
+    @ti.func
     def compute_spring_forces(self, x: ti.template(), v: ti.template()):
-        """Loop 1: the seed's spring-damper force of every spring, into ``spring_force``."""
+        """The seed's spring-damper force of every spring, into ``spring_force``."""
         for s in range(self.spring_count):
             a, b = self.spring_ends[s][0], self.spring_ends[s][1]
             f = vec3(0.0)
-            if self._alive(a) and self._alive(b):
+            if self.alive(a) and self.alive(b):
                 f = spring_damper_force(x[a], x[b], v[a], v[b], self.spring_rest[s], self.spring_k[s],
                                         self.spring_kd[s])
             self.spring_force[s] = f
 
     @ti.func
     def compute_triangle_forces(self, x: ti.template(), v: ti.template(), t: ti.f32):
-        """Loop 2: each triangle's air force, from its vertices' mean velocity relative to the wind."""
+        """Each triangle's air force, from its vertices' mean velocity relative to the wind."""
         for k in range(self.triangle_count):
             a, b, c = self.triangle_nodes[k][0], self.triangle_nodes[k][1], self.triangle_nodes[k][2]
             f = vec3(0.0)
-            if self._alive(a) and self._alive(b) and self._alive(c):
+            if self.alive(a) and self.alive(b) and self.alive(c):
                 centre = (x[a] + x[b] + x[c]) / 3.0
                 v_rel = (v[a] + v[b] + v[c]) / 3.0 - self.wind_at(centre, t)
                 f = triangle_air_force(x[a], x[b], x[c], v_rel, self.density, self.triangle_cd[k])
             self.triangle_force[k] = f
 
     @ti.func
-    def gathered_force(self, i: ti.i32) -> vec3:
-        """Gravity plus node ``i``'s share of the stored spring and triangle forces [N]."""
-        f = self.node_mass[i] * vec3(self.gravity)
+    def force_on(self, i: ti.i32, x: ti.template(), t: ti.f32) -> vec3:
+        """Node i's force [N]: gravity, force fields at x[i], and its share of the stored
+        spring and triangle forces (call :meth:`compute_forces` first)."""
+        m = self.node_mass[i]
+        f = m * vec3(self.gravity)
+        for term in ti.static(self.field_terms):
+            f += m * term.accelerate(x[i], vec3(0.0), m, t)
         if ti.static(self.has_springs):
             for k in range(self.node_spring_start[i], self.node_spring_start[i + 1]):
                 f += self.node_spring_sign[k] * self.spring_force[self.node_spring[k]]
@@ -255,6 +301,52 @@ class NetworkStage:
             for k in range(self.node_triangle_start[i], self.node_triangle_start[i + 1]):
                 f += self.triangle_force[self.node_triangle[k]] / 3.0
         return f
+
+    @ti.func
+    def field_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> mat3:
+        """∂a/∂x of the force fields at node i [1/s²]."""
+        j = mat3(0.0)
+        for term in ti.static(self.field_terms):
+            j += term.jacobian_x(x, v, self.node_mass[i], t)
+        return j
+
+    @ti.func
+    def _drag_k(self, i: ti.i32) -> ti.f32:
+        k = 0.0
+        if ti.static(self.has_drag):
+            k = self.node_drag[i] / self.node_mass[i]
+        return k
+
+    @ti.func
+    def drag_explicit(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> vec3:
+        """Node i's point-drag acceleration [m/s²] (zero without drag)."""
+        a = vec3(0.0)
+        if ti.static(self.has_drag):
+            a = drag_acceleration(v - self.wind_at(x, t), self._drag_k(i))
+        return a
+
+    @ti.func
+    def drag_relax(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32) -> vec3:
+        """Node i's velocity after an exact drag sub-step of dt."""
+        if ti.static(self.has_drag):
+            wind = self.wind_at(x, t)
+            v = wind + drag_relax(v - wind, self._drag_k(i), dt)
+        return v
+
+    @ti.func
+    def drag_stiff(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32) -> ti.i32:
+        """Whether explicit drag would be unsafe for node i over dt."""
+        stiff = 0
+        if ti.static(self.has_drag):
+            stiff = self._drag_k(i) * (v - self.wind_at(x, t)).norm() * dt > EXPLICIT_DRAG_LIMIT
+        return stiff
+
+    @ti.func
+    def drag_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> mat3:
+        j = mat3(0.0)
+        if ti.static(self.has_drag):
+            j = drag_jacobian(v - self.wind_at(x, t), self._drag_k(i))
+        return j
 
     @ti.func
     def pin_target(self, i: ti.i32, t: ti.f32):
@@ -283,71 +375,78 @@ class NetworkStage:
     @ti.kernel
     def _evaluate_forces(self, t: ti.f32):
         p = self.pool
-        if ti.static(self.has_springs):
-            self.compute_spring_forces(p.position, p.velocity)
-        if ti.static(self.has_air):
-            self.compute_triangle_forces(p.position, p.velocity, t)
+        self.compute_forces(p.position, p.velocity, t)
         for i in range(self.node_count):
-            self.node_force[i] = self.gathered_force(i)
+            self.node_force[i] = self.force_on(i, p.position, t)
 
     def node_forces(self, t: float = 0.0) -> np.ndarray:
-        """(node_count, 3) total force on every node now [N]: gravity, springs and air."""
+        """(node_count, 3) total force on every node now [N]: gravity, fields, springs and air."""
         self._evaluate_forces(t)
         return self.node_force.to_numpy()[: self.node_count]
 
     # -- the substep --------------------------------------------------------
 
     @ti.func
-    def _substep(self, t: ti.f32, first: ti.i32):
-        """One symplectic-Euler substep of every network from time ``t`` [s]."""
+    def _begin(self, first: ti.i32):
         p = self.pool
-        dt = ti.static(self.dt)
-        if ti.static(self.has_springs):
-            self.compute_spring_forces(p.position, p.velocity)
-        if ti.static(self.has_air):
-            self.compute_triangle_forces(p.position, p.velocity, t)
-        for i in range(self.node_count):
-            if self._alive(i):
-                if ti.static(p.has_previous_position):
-                    if first:
-                        p.previous_position[i] = p.position[i]
-                x, v = p.position[i], p.velocity[i]
-                if self.node_pin[i] != FREE and t < self.node_release[i]:
-                    x, v = self.pin_target(i, t + dt)
-                else:
-                    v += self.gathered_force(i) / self.node_mass[i] * dt
-                    if ti.static(self.has_drag):
-                        relative = v - self.wind_at(x, t)
-                        v -= relative - relative / (1.0 + self.node_drag[i] / self.node_mass[i] * relative.norm() * dt)
-                    x += v * dt
-                self.finish_node(i, x, v)
-                if ti.static(p.has_age):
-                    p.age[i] += dt
+        if ti.static(p.has_previous_position):
+            for i in range(self.node_count):
+                if first:
+                    p.previous_position[i] = p.position[i]
+
+    @ti.func
+    def _end(self, dt: ti.f32):
+        p = self.pool
+        if ti.static(p.has_age):
+            for i in range(self.node_count):
+                p.age[i] += dt
 
     @ti.kernel
-    def substep(self, t: ti.f32, first: ti.i32):
-        """One substep, its three loops parallel."""
-        self._substep(t, first)
+    def substep(self, t: ti.f32, dt: ti.f32, first: ti.i32):
+        """One substep, its loops parallel."""
+        self._begin(first)
+        self._integrator_substep(t, dt)
+        self._end(dt)
 
     @ti.kernel
-    def _frame_serial(self, t0: ti.f32):
-        """Every substep of a frame in one launch, on one thread."""
+    def _steps_serial(self, t0: ti.f32, dt: ti.f32, count: ti.i32):
+        """``count`` substeps in one launch, on one thread."""
         ti.loop_config(serialize=True)
-        for s in range(self.substeps):
-            self._substep(t0 + s * self.dt, ti.i32(s == 0))
+        for s in range(count):
+            self._begin(ti.i32(s == 0))
+            self._integrator_substep(t0 + s * dt, dt)
+            self._end(dt)
+
+    @ti.kernel
+    def _begin_kernel(self, first: ti.i32):
+        self._begin(first)
+
+    @ti.kernel
+    def _end_kernel(self, dt: ti.f32):
+        self._end(dt)
+
+    def run(self, t0: float, dt: float, count: int) -> None:
+        """``count`` steps of ``dt`` [s] from time ``t0``; serial in one launch while small."""
+        if self.node_count * count <= SERIAL_WORK_LIMIT or self.node_count <= SERIAL_NODE_LIMIT:
+            self._steps_serial(t0, dt, count)
+        elif self._solver is not None:
+            for s in range(count):
+                self._begin_kernel(int(s == 0))
+                self._solver.parallel_substep(t0 + s * dt, dt)
+                self._end_kernel(dt)
+        else:
+            for s in range(count):
+                self.substep(t0 + s * dt, dt, int(s == 0))
 
     def advance(self, t0: float) -> None:
         """One frame from ``t0`` [s].
 
         Small networks run the whole frame serially in one launch: a launch
         costs 20-130 µs here (``shared/NOTES.md``), more than a substep of a
-        few thousand nodes. Large ones launch once per substep, in parallel.
+        few thousand nodes. Large ones launch once per substep, in parallel
+        (and once per conjugate-gradient iteration for backward Euler).
         """
-        if self.node_count * self.substeps <= SERIAL_WORK_LIMIT:
-            self._frame_serial(t0)
-        else:
-            for s in range(self.substeps):
-                self.substep(t0 + s * self.dt, int(s == 0))
+        self.run(t0, self.dt, self.substeps)
 
     # -- health ---------------------------------------------------------------
 

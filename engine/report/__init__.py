@@ -1,0 +1,16 @@
+"""``ember report``: error against run time for every integrator, and stability.
+
+Writes into the output folder:
+
+- ``runs.csv``: one row per (problem, integrator, dt) with the columns
+  ``problem,integrator,dt,steps,force_evaluations,error,seconds``;
+- ``summary.md``: measured orders of convergence, long-run energy drift,
+  the stability table on stiff and extreme cases, and the largest stable
+  step by bisection against the theory;
+- ``PROBLEM.png``: one work-precision plot per problem (error against
+  seconds, log-log).
+"""
+
+from .write import write_report
+
+__all__ = ["write_report"]

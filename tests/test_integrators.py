@@ -1,0 +1,121 @@
+"""Integrators: measured convergence orders, energy behaviour, stiff stability, and the safety nets."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import engine
+from engine import Burst, Emitter, ParticleKind, Point, Scene
+from engine.discovery import load_scene, preset_names
+from engine.integrate import INTEGRATORS
+from engine.limits import resolve_substeps
+from engine.report import problems, stability
+from engine.report.sweep import energy_drift, measured_order, sweep
+from engine.springs import SpringLayer, cloth_grid
+
+EXPECTED = {"forward-euler": 1, "symplectic-euler": 1, "velocity-verlet": 2, "rk4": 4, "backward-euler": 1}
+
+
+@pytest.mark.parametrize("make", [problems.drag_fall, problems.damped_oscillator, problems.kepler])
+def test_measured_orders_of_convergence(make):
+    """Orders (1, 1, 2, 4, 1) within 0.2, fitted on the finest steps above float32 rounding.
+    On the e = 0.6 orbit RK4 reaches float32 rounding while its error still falls
+    faster than the asymptotic h^4 (periapsis is resolved late), so its fit is
+    only bounded below there."""
+    problem = make()
+    runs = sweep(problem, repeats=0)
+    for name, expected in EXPECTED.items():
+        order = measured_order([r for r in runs if r.integrator == name], problem.scale)
+        assert order is not None, name
+        if problem.name == "kepler" and name == "rk4":
+            assert order > expected - 0.2, name
+        else:
+            assert abs(order - expected) <= 0.2, (name, order)
+
+
+def test_symplectic_methods_keep_the_oscillator_energy_bounded_forward_euler_grows():
+    """10^5 steps at omega h = 0.1. Symplectic Euler conserves a modified energy,
+    so the true energy swings by at most about omega h / 2 = 5 % and does not
+    drift; Verlet's swing is (omega h)^2 / 4 = 0.25 %. Forward Euler multiplies
+    the energy by 1 + (omega h)^2 every step: over 200 steps (while the swing
+    stays small enough for the spring to be linear) by 1.01^200."""
+    oscillator = problems.damped_oscillator(zeta=0.0, name="undamped")
+    end, worst = energy_drift(oscillator.build, 100_000, 0.01, "symplectic-euler")
+    assert worst < 0.055 and end < 0.055
+    end, worst = energy_drift(oscillator.build, 100_000, 0.01, "velocity-verlet")
+    assert worst < 0.003
+    end, _worst = energy_drift(oscillator.build, 200, 0.01, "forward-euler")
+    assert end == pytest.approx(1.01**200 - 1, rel=0.02)
+    verdicts = dict(stability.stability_table(["forward-euler"]))
+    assert verdicts["spring k = 1e+03 N/m, m = 0.01 kg, dt = 1/1200 s"]["forward-euler"] in ("unstable", "NaN")
+
+
+def test_largest_stable_step_matches_the_theory():
+    for name, theory in (("symplectic-euler", 2.0), ("velocity-verlet", 2.0), ("rk4", 2 * math.sqrt(2))):
+        # The bisection's criterion admits the bounded swing up to 1 % below the limit.
+        assert stability.largest_stable_dt(name, omega=10.0) * 10.0 == pytest.approx(theory, rel=0.01)
+    assert stability.largest_stable_dt("backward-euler") == math.inf
+    assert stability.largest_stable_dt("forward-euler") is None
+
+
+def test_backward_euler_cloth_k_1e6_at_60_fps_energy_never_rises():
+    sheet = cloth_grid("node", (0, 1, 0), (1, 0, 0), (0, 0, 1), 12, 12, 0.2, SpringLayer(1e6, 10.0),
+                       SpringLayer(1e6, 10.0), SpringLayer(1e5, 1.0))
+    corners = [0, 11]
+    system = engine.System(sheet.positions, masses=sheet.masses, springs=sheet.springs, stiffness=sheet.stiffness,
+                           damping=sheet.damping, gravity=(0, -9.81, 0), pinned=corners,
+                           integrator="backward-euler", dt=1 / 60)
+    # omega dt is about 700 here: every explicit method explodes at once.
+    energies = [system.energy()]
+    for _ in range(60):
+        system.advance(1)
+        energies.append(system.energy())
+    assert np.isfinite(system.positions()).all()
+    # One linearised Newton step per substep (Baraff-Witkin) is exact for
+    # linear springs; the sheet's sag is geometrically nonlinear, so a step may
+    # leave its springs a little more stretched than the linear model says and
+    # the energy can tick up by a few percent. What must hold is that it never
+    # grows: its envelope over successive blocks of 10 steps falls.
+    blocks = np.array(energies[1:]).reshape(6, 10).max(axis=1)
+    assert (np.diff(blocks) < 0).all()
+    assert max(energies) < 1.1 * energies[0] and energies[-1] < energies[0]
+    assert system.positions()[:, 1].min() < 0.99, "it moved: hanging from two corners"
+
+
+@pytest.mark.parametrize("name", INTEGRATORS)
+def test_every_integrator_runs_free_particles_too(name):
+    """Free flight in the particle stage: second-order and higher methods are
+    exact under constant gravity; first-order ones carry g h t / 2."""
+    kind = ParticleKind("p")
+    scene = Scene(name="flight", description="", kinds=(kind,), capacity=4, substeps=4, fps=30.0,
+                  emitters=(Emitter("p", shape=Point((0.0, 0.0, 0.0)), velocity=(1.0, 5.0, 0.0),
+                                    bursts=(Burst(0.0, 1),)),))
+    world = engine.build(scene, 16, 9, integrator=name)
+    world.lifecycle.run(0, 0.0, world.frame_dt)
+    for _ in range(30):
+        world.solver.advance(0.0)
+    t, h = 1.0, scene.dt
+    y = world.pool.position.to_numpy()[0, 1]
+    exact = 5.0 * t - 0.5 * 9.81 * t * t
+    lag = 0.5 * 9.81 * h * t
+    if INTEGRATORS[name]().order >= 2:
+        assert y == pytest.approx(exact, abs=1e-4)
+    elif name == "forward-euler":
+        assert y == pytest.approx(exact + lag, abs=1e-4)  # x uses v_n: higher by g h t / 2
+    else:
+        assert y == pytest.approx(exact - lag, abs=1e-4)  # x uses v_{n+1}: lower by g h t / 2
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_presets_stay_finite_at_24_fps_with_stiffness_raised_tenfold(name):
+    """Automatic substeps keep even ten times stiffer springs inside the explicit bound."""
+    scene = load_scene(name)
+    networks = tuple(dataclasses.replace(n, stiffness=n.stiffness * 10) for n in scene.networks)
+    scene = resolve_substeps(dataclasses.replace(scene, fps=24.0, networks=networks), "symplectic-euler")
+    world = engine.build(scene, 16, 9)
+    for _ in range(36):  # 1.5 s
+        world.step()
+    assert world.stats()["nonfinite"] == 0
+    assert np.isfinite(world.pool.position.to_numpy()[world.pool.live_mask()]).all()
