@@ -47,6 +47,7 @@ RESTORE_EVERY_PRESET = """
 import hashlib, json, sys
 import engine
 from engine import checkpoint
+from engine.discovery import load_scene
 
 def run(world, frames):
     hashes = []
