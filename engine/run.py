@@ -11,6 +11,8 @@ import taichi as ti
 
 from . import checkpoint
 from .build import World
+from .health import EVERY as HEALTH_EVERY
+from .health import Health
 from .render.output import FrameWriter
 from .timing import MedianMeter
 
@@ -25,6 +27,7 @@ class RenderSummary:
     simulate_ms: MedianMeter = field(default_factory=MedianMeter)
     render_ms: MedianMeter = field(default_factory=MedianMeter)
     stats: dict = field(default_factory=dict)
+    health: Health = field(default_factory=Health)
     first_frame_seconds: float = 0.0
     first: int = 0  # number of the first frame rendered (> 0 when resumed)
     stopped: str = ""  # the signal that stopped the render early, if one did
@@ -40,6 +43,7 @@ class RenderSummary:
             "(medians)",
             f"particles     peak {s.get('peak_alive', 0)} live, {s.get('spawned', 0)} spawned, "
             f"{s.get('dropped', 0)} dropped spawns, {s.get('nonfinite', 0)} non-finite",
+            self.health.line(s.get("nonfinite", 0)),
         ]
         if self.first:
             lines.append(f"resumed       after frame {self.first - 1}, from the checkpoint")
@@ -112,6 +116,8 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
             summary.render_ms.add(1e3 * (t2 - t1))
             if index == first:
                 summary.first_frame_seconds = t2 - start
+            if (index - first) % HEALTH_EVERY == 0:
+                summary.health.sample(world)
             if bar:
                 bar.update(index + 1 - first, world.pool.alive_count())
             stopping = stop is not None and stop.requested
@@ -127,5 +133,6 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
     if bar:
         bar.close()
     summary.wall_seconds = time.perf_counter() - start
+    summary.health.sample(world)
     summary.stats = world.stats()
     return summary

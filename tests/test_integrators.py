@@ -119,3 +119,34 @@ def test_presets_stay_finite_at_24_fps_with_stiffness_raised_tenfold(name):
         world.step()
     assert world.stats()["nonfinite"] == 0
     assert np.isfinite(world.pool.position.to_numpy()[world.pool.live_mask()]).all()
+
+
+def test_an_unstable_run_is_caught_counted_and_never_drawn():
+    """Forward Euler on a stiff rope at far too few substeps: the state blows up.
+    Non-finite nodes are culled and counted, the health monitor flags the
+    runaway, and the frame still renders (culled nodes are not drawn)."""
+    from engine.health import Health
+    from engine.springs import Pin, rope
+    from engine.render.looks import Hidden, Tube
+
+    cord = rope("cord", (0, 2, 0), (1, 2, 0), 20, 0.2, SpringLayer(1e5, 0.0), pins=(Pin((0,)),),
+                look=Tube(radius=0.02))
+    scene = Scene(name="unstable", description="", kinds=(ParticleKind("cord", look=Hidden()),), emitters=(),
+                  networks=(cord,), capacity=cord.node_count, fps=30.0, substeps=2)
+    world = engine.build(scene, 32, 18, integrator="forward-euler")
+    health = Health()
+    for _ in range(30):
+        world.step()
+        health.sample(world)
+    assert world.stats()["nonfinite"] > 0 or health.runaway
+    image = world.render()
+    assert image.shape == (18, 32, 3)
+    assert "non-finite" in health.line(world.stats()["nonfinite"])
+
+
+def test_too_few_substeps_are_refused_with_the_bound(capsys):
+    from engine.cli import main
+
+    assert main(["render", "cloth", "--substeps", "4", "--frames", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "stability bound" in err and "--substeps auto" in err and err.count("\n") == 1

@@ -454,6 +454,21 @@ class NetworkStage:
         """(node_count, 3) positions in insertion order (networks concatenated)."""
         return self.pool.position.to_numpy()[: self.node_count]
 
+    def energy(self) -> float:
+        """Kinetic + spring + gravitational potential energy of every living node [J]."""
+        x = self.node_positions().astype(np.float64)
+        v = self.pool.velocity.to_numpy()[: self.node_count].astype(np.float64)
+        alive = self.pool.state.to_numpy()[: self.node_count] == SlotState.ALIVE
+        m = np.concatenate([n.masses for n in self.networks]) * alive
+        energy = 0.5 * (m * (v * v).sum(axis=1)).sum() - (m * (x @ np.asarray(self.gravity))).sum()
+        for network, offset in zip(self.networks, self.offsets):
+            if len(network.springs):
+                a, b = (network.springs + offset).T
+                stretch = np.linalg.norm(x[a] - x[b], axis=1) - network.rest_lengths
+                live = alive[a] & alive[b]
+                energy += 0.5 * (network.stiffness * stretch**2)[live].sum()
+        return float(energy)
+
     def max_stretch(self) -> float:
         """Largest relative spring extension (|r1 − r2| − l) / l over every network."""
         x = self.node_positions()

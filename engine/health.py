@@ -1,0 +1,54 @@
+"""A scene's health while it runs: non-finite particles, spring stretch, energy.
+
+Non-finite state is caught every substep by the stages themselves (the
+particle is culled and counted, never drawn). For spring networks this
+monitor also samples, every :data:`EVERY` frames, the largest spring
+stretch and the network's energy (kinetic + spring + gravity), and flags a
+runaway when the energy exceeds :data:`RUNAWAY` times its start (plus one
+joule, so that a network starting at rest can still gain the energy of
+falling).
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Frames between samples: each costs a copy of the nodes to the host.
+EVERY = 10
+RUNAWAY = 100.0
+
+
+@dataclass
+class Health:
+    start_energy: float | None = None
+    last_energy: float | None = None
+    peak_energy: float | None = None
+    max_stretch: float = 0.0
+    runaway: bool = False
+
+    def sample(self, world) -> None:
+        """Take a sample now (only scenes with spring networks have anything to sample)."""
+        if world.networks is None:
+            return
+        with np.errstate(all="ignore"):  # a blowing-up state overflows float64 too: that is the finding
+            energy = world.networks.energy()
+            self.max_stretch = max(self.max_stretch, world.max_spring_stretch())
+        if not math.isfinite(energy):
+            self.runaway = True
+            return
+        if self.start_energy is None:
+            self.start_energy = self.peak_energy = energy
+        self.last_energy = energy
+        self.peak_energy = max(self.peak_energy, energy)
+        if energy > RUNAWAY * abs(self.start_energy) + 1.0:
+            self.runaway = True
+
+    def line(self, nonfinite: int) -> str:
+        parts = []
+        if self.start_energy is not None:
+            parts.append(f"network energy {self.start_energy:.4g} J -> {self.last_energy:.4g} J "
+                         f"(peak {self.peak_energy:.4g} J{', RUNAWAY' if self.runaway else ''})")
+            parts.append(f"max spring stretch {100 * self.max_stretch:.1f} %")
+        parts.append(f"{nonfinite} non-finite")
+        return "health        " + ", ".join(parts)
