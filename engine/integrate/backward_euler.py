@@ -218,18 +218,13 @@ class BackwardEulerSolver:
             self.p[i] = self.z[i] + self.scalars[BETA] * self.p[i]
 
     @ti.func
+    def _apply_dv(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, h: ti.f32):
+        v += self.dv[i]
+        return x + h * v, v
+
+    @ti.func
     def finish(self, t: ti.f32, h: ti.f32):
-        st = self.stage
-        p = st.pool
-        for i in range(st.node_count):
-            if st.alive(i):
-                x, v = p.position[i], p.velocity[i]
-                if st.driven(i, t):
-                    x, v = st.pin_target(i, t + h)
-                else:
-                    v += self.dv[i]
-                    x += h * v
-                st.finish_node(i, x, v)
+        self.stage.update_nodes(t, h, self._apply_dv)
 
     def substep_func(self):
         """The whole step as one function: CG iterates until converged (serial frames)."""

@@ -43,23 +43,19 @@ class ForwardEuler:
 
     def network_substep(self, stage):
         @ti.func
+        def euler(i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32):
+            a = stage.force_on(i, stage.pool.position, t) / stage.node_mass[i]
+            too_stiff = stage.drag_stiff(i, x, v, t, dt)
+            if not too_stiff:
+                a += stage.drag_explicit(i, x, v, t)
+            x_new = x + v * dt
+            v_new = v + a * dt
+            if too_stiff:
+                v_new = stage.drag_relax(i, x, v_new, t, dt)
+            return x_new, v_new
+
+        @ti.func
         def substep(t: ti.f32, dt: ti.f32):
-            p = stage.pool
-            stage.compute_forces(p.position, p.velocity, t)
-            for i in range(stage.node_count):
-                if stage.alive(i):
-                    x, v = p.position[i], p.velocity[i]
-                    if stage.driven(i, t):
-                        x, v = stage.pin_target(i, t + dt)
-                    else:
-                        a = stage.force_on(i, p.position, t) / stage.node_mass[i]
-                        too_stiff = stage.drag_stiff(i, x, v, t, dt)
-                        if not too_stiff:
-                            a += stage.drag_explicit(i, x, v, t)
-                        x_new = x + v * dt
-                        v = v + a * dt
-                        if too_stiff:
-                            v = stage.drag_relax(i, x, v, t, dt)
-                        x = x_new
-                    stage.finish_node(i, x, v)
+            stage.compute_forces(stage.pool.position, stage.pool.velocity, t)
+            stage.update_nodes(t, dt, euler)
         return substep

@@ -45,17 +45,13 @@ class SymplecticEuler:
         """One substep of every network node (see :class:`engine.springs.stage.NetworkStage`)."""
 
         @ti.func
+        def kick_drift(i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32):
+            v += stage.force_on(i, stage.pool.position, t) / stage.node_mass[i] * dt
+            v = stage.drag_relax(i, x, v, t, dt)
+            return x + v * dt, v
+
+        @ti.func
         def substep(t: ti.f32, dt: ti.f32):
-            p = stage.pool
-            stage.compute_forces(p.position, p.velocity, t)
-            for i in range(stage.node_count):
-                if stage.alive(i):
-                    x, v = p.position[i], p.velocity[i]
-                    if stage.driven(i, t):
-                        x, v = stage.pin_target(i, t + dt)
-                    else:
-                        v += stage.force_on(i, p.position, t) / stage.node_mass[i] * dt
-                        v = stage.drag_relax(i, x, v, t, dt)
-                        x += v * dt
-                    stage.finish_node(i, x, v)
+            stage.compute_forces(stage.pool.position, stage.pool.velocity, t)
+            stage.update_nodes(t, dt, kick_drift)
         return substep

@@ -372,6 +372,21 @@ class NetworkStage:
             self.pool.position[i] = x
             self.pool.velocity[i] = v
 
+    @ti.func
+    def update_nodes(self, t: ti.f32, dt: ti.f32, update: ti.template()):
+        """The loop every one-stage integrator shares: pinned nodes follow their
+        pins, free ones take ``update(i, x, v, t, dt) -> (x, v)``, then all collide
+        and are stored."""
+        p = self.pool
+        for i in range(self.node_count):
+            if self.alive(i):
+                x, v = p.position[i], p.velocity[i]
+                if self.driven(i, t):
+                    x, v = self.pin_target(i, t + dt)
+                else:
+                    x, v = update(i, x, v, t, dt)
+                self.finish_node(i, x, v)
+
     @ti.kernel
     def _evaluate_forces(self, t: ti.f32):
         p = self.pool
