@@ -404,6 +404,11 @@ def _lookup(scene: Scene, key: str):
     return value
 
 
+def value_at(scene: Scene, key: str):
+    """The value of parameter ``key`` in ``scene`` (:class:`UnknownParameter` if there is none)."""
+    return _lookup(scene, _check_key(key, "parameter"))
+
+
 def _coerce(raw, current):
     """Text becomes a value, except where the parameter itself is text."""
     if isinstance(raw, str) and not isinstance(current, str):

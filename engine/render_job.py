@@ -110,9 +110,10 @@ def _resume_problems(header: dict, expected: dict, frames: int, out: Path) -> li
 def prepare(args) -> RenderJob:
     """Check an ``ember render`` command line; raise every problem found, one line each.
 
-    With ``--resume``, the size, seed, frame count and checkpoint interval
-    not given on the command line are the interrupted render's; those given
-    must agree with it (the frame count and interval may change).
+    With ``--resume``, the size, seed, integrator, frame count and
+    checkpoint interval not given on the command line are the interrupted
+    render's; those given must agree with it (the frame count and interval
+    may change).
     """
     from .cli import parse_size
     from .discovery import load_scene
@@ -157,7 +158,7 @@ def prepare(args) -> RenderJob:
     seed = args.seed if args.seed is not None else saved.get("seed")
     frames = args.frames or extra.get("frames") or max(1, round(scene.duration * scene.fps))
     checkpoint_every = args.checkpoint_every or extra.get("checkpoint_every")
-    integrator = getattr(args, "integrator", None)
+    integrator = getattr(args, "integrator", None) or saved.get("integrator")
     try:
         scene = resolve_substeps(scene, integrator or "symplectic-euler", getattr(args, "substeps", "auto"))
     except EmberError as error:

@@ -158,6 +158,32 @@ def test_api_bad_input_table(make, message, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == [], "nothing written"
 
 
+def test_nan_and_inf_are_refused_in_every_number_of_every_preset():
+    import numpy as np
+
+    from engine.discovery import load_scene, preset_names
+    from engine.params import Override, names, value_at
+
+    checked = 0
+    for preset in preset_names():
+        base = load_scene(preset)
+        for key in names(base):
+            value = value_at(base, key)
+            numeric = (isinstance(value, (int, float)) or isinstance(value, np.ndarray) and value.dtype.kind == "f"
+                       or isinstance(value, tuple) and value and all(isinstance(v, (int, float)) for v in value))
+            if not numeric or isinstance(value, bool) or isinstance(value, tuple) and any(
+                    isinstance(v, bool) for v in value):
+                continue
+            width = len(value) if isinstance(value, tuple) else 1
+            for word in ("nan", "inf", "-inf"):
+                if key.endswith(".stop") and word == "inf":
+                    continue  # an emitter that never stops
+                with pytest.raises(EmberError):
+                    apply_overrides(base, [Override(key, ",".join([word] * width), "--set")])
+                checked += 1
+    assert checked > 500
+
+
 def test_unknown_keywords_are_still_type_errors():
     with pytest.raises(TypeError):
         ParticleKind("p", lifspan=1.0)
