@@ -207,8 +207,8 @@ def parameters(scene: Scene) -> list[Parameter]:
 
 
 def _holds_specs(scene: Scene, name: str) -> bool:
-    """Whether the empty tuple at ``name`` is a collection of specs (spawn rules, colliders)
-    rather than an empty value; decided by the field's declared default."""
+    """Whether the empty value at ``name`` is a collection of specs (spawn rules, colliders),
+    known by its field's name, rather than an empty value of its own."""
     return name.rsplit(".", 1)[-1] in _COLLECTION_FIELDS
 
 
