@@ -19,6 +19,7 @@ vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Attractor:
     """Pulls every particle toward ``center`` [m] with G·M = ``strength`` [m³/s²]."""

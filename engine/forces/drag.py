@@ -24,6 +24,7 @@ vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Air:
     """The medium particles and cloth move through (the seed's air-velocity field).
@@ -73,6 +74,7 @@ class Air:
         return wind_at
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Drag:
     """A particle's drag: coefficient ``c_d`` and cross-section ``area`` [m²].

@@ -11,6 +11,7 @@ from .terms import AccelerationTerm
 vec3 = ti.math.vec3
 
 
+@checks.suggest_keywords
 @dataclass(frozen=True)
 class Gravity:
     """A uniform gravitational acceleration ``g`` [m/s²]."""
