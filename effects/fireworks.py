@@ -1,7 +1,7 @@
 """Fireworks: rockets on glowing trails burst into shells of coloured sparks that drift down and fade."""
 
 from engine import (Burst, Camera, Choice, Directional, Drag, Emitter, Gaussian, Hidden, InCone, KillBox,
-                    OnSphere, ParticleKind, Scene, Segment, Spawn, Sprite, Trail, Uniform)
+                    OnSphere, ParticleKind, Scene, Segment, Spawn, Sprite, Streak, Trail, Uniform)
 
 #: Shell colours, linear RGB; a whole burst shares one (``shared=True``).
 PALETTE = (
@@ -20,10 +20,11 @@ def scene() -> Scene:
         lifespan=Uniform(1.4, 2.4),
         mass=0.002,
         color=Choice(PALETTE, shared=True),
-        size=Uniform(0.14, 0.2),
+        size=Uniform(0.05, 0.08),
         # A 5 mm burning star: terminal speed of a few m/s, so shells slow and droop.
         drag=Drag(coefficient=0.47, area=8e-5),
-        look=Sprite(intensity=4.0, fade=1.2, flash=0.15, shrink=0.4),
+        # Motion-blurred: each spark streaks from where it was a frame ago.
+        look=Streak(intensity=4.0, fade=1.2, flash=0.15),
         trails=(Trail("ember", rate=22.0, velocity=Gaussian((0.0, 0.0, 0.0), 0.2)),),
     )
     ember = ParticleKind(

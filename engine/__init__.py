@@ -12,6 +12,7 @@ from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import Air, Attractor, Drag, Gravity
 from .render import Camera, Dot, Hidden, Sprite
+from .render.looks import Streak
 from .render.looks import Ball, Checker, Floor, Light, Solid, Stripes, Surface, Tube
 from .runtime import init
 from .system import System
@@ -23,6 +24,6 @@ __all__ = [
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
     "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
     "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
-    "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
+    "Streak", "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
     "soft_lattice",
 ]

@@ -25,7 +25,7 @@ from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
 from .render.geometry import GeometryRenderer
-from .render.looks import Hidden, Sprite
+from .render.looks import Hidden, Sprite, Streak
 from .render.sprites import KindLook, SpriteRenderer
 from .rng import StreamAllocator
 from .solver import KindMotion, Solver
@@ -49,11 +49,11 @@ def plan_attributes(scene: Scene) -> dict[str, Attribute]:
         needed += ["age", "lifespan"]
     if any(constant_or_none(k.color) is None for k in visible):
         needed.append("color")
-    if any(isinstance(k.look, Sprite) and constant_or_none(k.size) is None for k in visible):
+    if any(isinstance(k.look, (Sprite, Streak)) and constant_or_none(k.size) is None for k in visible):
         needed.append("size")
     if any(k.rotation is not None for k in kinds):
         needed.append("rotation")
-    if any(k.trails for k in kinds):
+    if any(k.trails or isinstance(k.look, Streak) for k in kinds):
         needed.append("previous_position")
     if any(k.spawn_rules for k in kinds):
         needed.append("serial")

@@ -72,3 +72,26 @@ def test_tiny_sprites_and_dots_keep_their_light():
 def test_particles_behind_the_camera_are_not_drawn():
     _w, image = one_particle((0.0, 0.0, 11.0), Sprite(fade=0.0))
     assert image.max() <= 1.0
+
+
+def test_a_streak_runs_from_the_last_position_to_the_current_one():
+    """A particle at 30 m/s sideways: after one frame (1/30 s) its streak covers
+    the projected segment between its start and end, and nothing far off it."""
+    from engine import Streak
+
+    kind = ParticleKind("p", color=(1.0, 1.0, 1.0), size=0.02, look=Streak(fade=0.0, intensity=2.0))
+    scene = Scene(name="streak", description="", kinds=(kind,), capacity=4, gravity=(0.0, 0.0, 0.0),
+                  emitters=(Emitter("p", shape=Point((-0.5, 0.0, 0.0)), velocity=(30.0, 0.0, 0.0),
+                                    bursts=(Burst(0.0, 1),)),),
+                  camera=Camera(position=(0.0, 0.0, 10.0), look_at=(0.0, 0.0, 0.0), fov=40.0))
+    world = engine.build(scene, SIZE, SIZE)
+    world.step()
+    world.step()  # the second frame's streak spans the whole frame's motion
+    light = accumulated_light(world).sum(axis=2)
+    start = world.pool.previous_position.to_numpy()[0]
+    end = world.pool.position.to_numpy()[0]
+    assert end[0] - start[0] == pytest.approx(1.0, rel=1e-4)
+    (a, b), _depth = world.scene.camera.project(np.array([start, end]), SIZE, SIZE)
+    ys, xs = np.nonzero(light > 0)
+    assert xs.min() <= a[0] and xs.max() + 1 >= b[0], "covers the segment end to end"
+    assert np.abs(ys + 0.5 - a[1]).max() <= 1.5, "and stays on it: width 1 px plus the anti-aliased edge"

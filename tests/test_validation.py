@@ -33,7 +33,7 @@ CLI_BAD_INPUTS = [
     (["render", "fireworks", "--set", "kinds.rocket.on_death.0.count=-1"], "spawn.count must be >= 0", 2),
     (["render", "fountain", "--set", "colliders.ground.elasticity=1.5"], "plane.elasticity must be in [0, 1]", 2),
     (["render", "fountain", "--set", "colliders.ground.friction=-0.1"], "plane.friction must be in [0, 1]", 2),
-    (["render", "fireworks", "--set", "kinds.spark.look.flash=2"], "Sprite.flash must be in [0, 1]", 2),
+    (["render", "fireworks", "--set", "kinds.ember.look.flash=2"], "Sprite.flash must be in [0, 1]", 2),
     (["render", "fireworks", "--set", "camera.fov=200"], "camera.fov must be below 179", 2),
     (["render", "fireworks", "--set", "kinds.spark.collides='yes'"], "spark.collides must be true or false", 2),
     (["render", "fireworks", "--set", "capacity=1e6"], "capacity must be an integer", 2),

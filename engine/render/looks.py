@@ -67,7 +67,26 @@ class Hidden:
     name = "hidden"
 
 
-LOOKS = (Sprite, Dot, Hidden)
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Streak:
+    """A line from where the particle was at the start of the frame to where it is
+    now (seed: "Lines (from last position to current position)"): motion blur for
+    sparks and rain. As wide as the particle's size (radius, m), at least a pixel,
+    with an anti-aliased edge; ``fade``, ``flash`` and ``intensity`` as for sprites.
+    """
+
+    intensity: float = 1.0
+    fade: float = 1.0
+    flash: float = 0.0
+
+    def __post_init__(self):
+        _check_common(self)
+
+    name = "streak"
+
+
+LOOKS = (Sprite, Dot, Streak, Hidden)
 
 
 def check_look(name: str, look) -> None:

@@ -20,14 +20,17 @@ import taichi as ti
 
 from ..pool import ParticlePool, SlotState
 from .framebuffer import Framebuffer
-from .looks import Dot, Hidden, Sprite
+from .looks import Dot, Hidden, Sprite, Streak
 
 vec3 = ti.math.vec3
+vec2 = ti.math.vec2
 
 #: Nearest depth drawn [m]; particles closer to the eye are skipped.
 NEAR = 0.05
 #: Largest projected sprite radius [px]; bounds the cost of a sprite at the lens.
 MAX_RADIUS = 64.0
+#: Largest bounding box [px²] a streak may cover; longer ones are skipped.
+MAX_STREAK_PIXELS = 65536
 #: Below this radius [px] a sprite's footprint is normalised to its integral.
 NORMALISE_BELOW = 4.0
 
@@ -45,6 +48,7 @@ class KindLook:
         self.visible = not isinstance(self.look, Hidden)
         self.is_sprite = isinstance(self.look, Sprite)
         self.is_dot = isinstance(self.look, Dot)
+        self.is_streak = isinstance(self.look, Streak)
         self.has_constant_color = self.color is not None
         self.has_constant_size = self.size is not None
 
@@ -128,6 +132,29 @@ class SpriteRenderer:
                     self._add(py, px, depth, light * (q * q))
 
     @ti.func
+    def _splat_streak(self, a: vec2, b: vec2, depth: ti.f32, half_width: ti.f32, light: vec3):
+        """An anti-aliased line from ``a`` to ``b`` [px], ``half_width`` px either side."""
+        fb = self.framebuffer
+        w = ti.max(half_width, 0.5)
+        light *= ti.min(half_width / w, 1.0)  # thinner than a pixel: dimmer, not wider
+        lo = ti.max(ti.floor(ti.min(a, b) - w - 1.0), 0.0)
+        hi = ti.min(ti.ceil(ti.max(a, b) + w + 1.0), vec2(fb.width - 1, fb.height - 1))
+        # Bound the cost of a streak that crosses the screen.
+        if (hi - lo).x * (hi - lo).y < MAX_STREAK_PIXELS:
+            axis = b - a
+            length2 = axis.dot(axis)
+            for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                    q = vec2(px + 0.5, py + 0.5)
+                    t = 0.0
+                    if length2 > 1e-12:
+                        t = ti.math.clamp((q - a).dot(axis) / length2, 0.0, 1.0)
+                    distance = (q - (a + axis * t)).norm()
+                    coverage = ti.math.clamp(w + 0.5 - distance, 0.0, 1.0)  # 1 px anti-aliased edge
+                    if coverage > 0.0:
+                        self._add(py, px, depth, light * coverage)
+
+    @ti.func
     def _splat_dot(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, light: vec3):
         gx = cx - 0.5
         gy = cy - 0.5
@@ -173,3 +200,14 @@ class SpriteRenderer:
                                     self._splat_sprite(cx, cy, z, size * focal / z, light)
                                 elif ti.static(kind.is_dot):
                                     self._splat_dot(cx, cy, z, light)
+                                elif ti.static(kind.is_streak):
+                                    size = 0.0
+                                    if ti.static(kind.has_constant_size):
+                                        size = kind.size
+                                    else:
+                                        size = p.size[i]
+                                    start = p.previous_position[i] - eye
+                                    z0 = ti.max(start.dot(forward), NEAR)
+                                    tail = vec2(0.5 * fb.width + focal * start.dot(right) / z0,
+                                                0.5 * fb.height - focal * start.dot(up) / z0)
+                                    self._splat_streak(tail, vec2(cx, cy), z, size * focal / z, light)
