@@ -22,7 +22,7 @@ and its own fields are parameters too (``kinds.spark.lifespan.high``).
 Values are written as on the command line: ``3``, ``0.5``, ``1e-4``, ``inf``,
 ``true``, ``none``, vectors as ``0,-3,0``, and specs as calls of the public
 classes of :mod:`engine` (``Uniform(1, 2)``, ``InCone((0, 1, 0), 10)``). The
-text is read with :mod:`ast`, never evaluated. Names of kinds, emitters and
+text is read with :mod:`ast`, never evaluated (:mod:`engine.values`). Names of kinds, emitters and
 the scene cannot be overridden: they are how the rest of the scene refers to
 them.
 
@@ -32,10 +32,8 @@ validates again (:meth:`__post_init__`), with all changes in place together.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import hashlib
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,12 +46,10 @@ from .distributions import DISTRIBUTIONS, Constant
 from .errors import EmberError, EmberErrors, UnknownParameter
 from .forces import Gravity
 from .spec import Scene
+from .values import format_value, is_spec, parse_value, short_text
 
 #: Fields that address things rather than describe them; never overridden.
 NAME_FIELDS = ("name", "description")
-
-#: Longest accepted value text; longer input is refused before parsing.
-MAX_VALUE_LENGTH = 10_000
 
 #: Units of parameters, by ``Class.field`` or, failing that, by field name.
 UNITS: dict[str, str] = {
@@ -111,12 +107,8 @@ class Override:
 # --- walking a scene ----------------------------------------------------------
 
 
-def _is_spec(value) -> bool:
-    return dataclasses.is_dataclass(value) and not isinstance(value, type)
-
-
 def _is_collection(value) -> bool:
-    return isinstance(value, tuple) and len(value) > 0 and all(_is_spec(v) for v in value)
+    return isinstance(value, tuple) and len(value) > 0 and all(is_spec(v) for v in value)
 
 
 def _fields(spec) -> list[str]:
@@ -162,9 +154,9 @@ def _walk(value, name: str, unit: str) -> Iterator[tuple[str, Any, str, bool]]:
     elif isinstance(value, Gravity):
         yield name, value.acceleration, unit or UNITS["gravity"], True
         yield from _walk_spec_fields(value, name, unit, shown=False)
-    elif _is_spec(value) and not _fields(value):
+    elif is_spec(value) and not _fields(value):
         yield name, value, unit, True  # Hidden(), OnSphere(): the choice is the value
-    elif _is_spec(value):
+    elif is_spec(value):
         if name:
             yield name, value, unit, False
         yield from _walk_spec_fields(value, name, None, shown=True)
@@ -222,161 +214,20 @@ def names(scene: Scene) -> list[str]:
     return [n for n, _v, _u, _shown in _walk(scene, "", None)]
 
 
-# --- values as text --------------------------------------------------------
-
-
-def format_value(value, digits: int | None = None, nested: bool = False) -> str:
-    """``value`` written so that :func:`parse_value` reads it back (arrays excepted).
-
-    ``digits`` rounds floats to that many significant digits (for display).
-    """
-    if value is None:
-        return "none"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return f"{value:.{digits}g}" if digits else repr(value)
-    if isinstance(value, str):
-        return repr(value) if nested else value
-    if isinstance(value, np.ndarray):
-        if value.size and np.issubdtype(value.dtype, np.number) and value.dtype.kind == "f":
-            low, high = float(value.min()), float(value.max())
-            spread = f"all {low:.{digits or 6}g}" if low == high else f"{low:.{digits or 6}g}..{high:.{digits or 6}g}"
-            return f"array{value.shape}, {spread}"
-        return f"array{value.shape}"
-    if isinstance(value, (tuple, list)):
-        items = [format_value(v, digits, nested=True) for v in value]
-        if len(items) == 1:
-            return f"({items[0]},)"
-        return f"({', '.join(items)})" if nested or not items else ", ".join(items)
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k!r}: {format_value(v, digits, True)}" for k, v in value.items()) + "}"
-    if _is_spec(value):
-        args = []
-        for f in dataclasses.fields(value):
-            if not f.init:
-                continue
-            current = getattr(value, f.name)
-            required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-            if required:
-                args.append(format_value(current, digits, nested=True))
-            elif _is_spec(current) or not _equal(current, _default_of(f)):
-                args.append(f"{f.name}={format_value(current, digits, nested=True)}")
-        return f"{type(value).__name__}({', '.join(args)})"
-    return repr(value)
-
-
-def _default_of(f: dataclasses.Field):
-    return f.default if f.default is not dataclasses.MISSING else f.default_factory()
-
-
-def _equal(a, b) -> bool:
-    try:
-        return bool(a == b)
-    except (ValueError, TypeError):  # arrays compare element-wise
-        return False
-
-
-_NAMED_CONSTANTS = {"true": True, "false": False, "none": None, "inf": math.inf, "nan": math.nan,
-                    "True": True, "False": False, "None": None}
-
-
-def _constructors() -> dict[str, type]:
-    """The public spec classes of :mod:`engine`, callable in values."""
-    import engine
-
-    return {n: getattr(engine, n) for n in engine.__all__
-            if isinstance(getattr(engine, n), type) and dataclasses.is_dataclass(getattr(engine, n))}
-
-
-def parse_value(text: str):
-    """Read a value written as :func:`format_value` writes it.
-
-    Raises :class:`EmberError` (one line) for anything else.
-    """
-    if not isinstance(text, str):
-        raise EmberError(f"a value must be text, got {type(text).__name__}")
-    if len(text) > MAX_VALUE_LENGTH:
-        raise EmberError(f"value is {len(text)} characters long; at most {MAX_VALUE_LENGTH} are read")
-    if not text.strip():
-        raise EmberError("no value given")
-    try:
-        tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError as error:
-        raise EmberError(f"cannot read {_short(text)} as a value: {error.msg}") from None
-    except (ValueError, RecursionError, MemoryError):
-        raise EmberError(f"cannot read {_short(text)} as a value") from None
-    try:
-        return _evaluate(tree.body, _constructors())
-    except RecursionError:
-        raise EmberError(f"cannot read {_short(text)} as a value: nested too deeply") from None
-
-
-def _short(text: str) -> str:
-    shown = text if len(text) <= 40 else text[:37] + "..."
-    return repr(shown)
-
-
-def _evaluate(node, constructors):
-    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, str, bool)) or (
-            isinstance(node, ast.Constant) and node.value is None):
-        return node.value
-    if isinstance(node, ast.Name):
-        if node.id in _NAMED_CONSTANTS:
-            return _NAMED_CONSTANTS[node.id]
-        if node.id in constructors:
-            return _construct(constructors[node.id], [], {})
-        raise EmberError(f"unknown name {node.id!r} in a value{checks.did_you_mean(node.id, constructors)}"
-                         " (write text in quotes)")
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-        operand = _evaluate(node.operand, constructors)
-        if isinstance(operand, bool) or not isinstance(operand, (int, float)):
-            raise EmberError("a sign may only stand before a number")
-        return -operand if isinstance(node.op, ast.USub) else operand
-    if isinstance(node, (ast.Tuple, ast.List)):
-        return tuple(_evaluate(e, constructors) for e in node.elts)
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in constructors:
-        cls = constructors[node.func.id]
-        if any(isinstance(a, ast.Starred) for a in node.args) or any(k.arg is None for k in node.keywords):
-            raise EmberError(f"{cls.__name__}(...) takes plain arguments only")
-        args = [_evaluate(a, constructors) for a in node.args]
-        kwargs = {k.arg: _evaluate(k.value, constructors) for k in node.keywords}
-        return _construct(cls, args, kwargs)
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
-        raise EmberError(f"unknown spec {node.func.id!r}{checks.did_you_mean(node.func.id, constructors)}")
-    raise EmberError(f"cannot read {ast.unparse(node)[:40]!r} as a value: numbers, true/false, none, "
-                     "vectors like 0,-3,0 and specs like Uniform(1, 2) only")
-
-
-def _construct(cls, args, kwargs):
-    try:
-        return cls(*args, **kwargs)
-    except EmberError:
-        raise
-    except (TypeError, ValueError, ArithmeticError, IndexError, KeyError) as error:
-        raise EmberError(f"{cls.__name__}(...): {error}".splitlines()[0]) from None
-
-
 # --- overriding -------------------------------------------------------------
 
 
 def parse_assignment(text: str, origin: str = "--set") -> Override:
     """``"emitters.rocket.rate=5"`` -> ``Override("emitters.rocket.rate", "5", origin)``."""
     if not isinstance(text, str) or "=" not in text:
-        raise EmberError(f"{origin} expects KEY=VALUE, e.g. gravity=0,-3,0; got {_short(str(text))}")
+        raise EmberError(f"{origin} expects KEY=VALUE, e.g. gravity=0,-3,0; got {short_text(str(text))}")
     key, value = text.split("=", 1)
     return Override(_check_key(key.strip(), origin), value, origin)
 
 
 def _check_key(key: str, origin: str) -> str:
     if not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
-        raise EmberError(f"{origin}: {_short(key)} is not a parameter name (dotted words, "
+        raise EmberError(f"{origin}: {short_text(key)} is not a parameter name (dotted words, "
                          "e.g. kinds.spark.mass)")
     return key
 
@@ -386,9 +237,9 @@ def _lookup(scene: Scene, key: str):
     value = scene
     parts = key.split(".")
     for depth, part in enumerate(parts):
-        if _is_spec(value) and part in NAME_FIELDS and part in {f.name for f in dataclasses.fields(value)}:
+        if is_spec(value) and part in NAME_FIELDS and part in {f.name for f in dataclasses.fields(value)}:
             raise EmberError(f"{key} cannot be overridden: names are how the scene refers to its parts")
-        if _is_spec(value) and part in _fields(value):
+        if is_spec(value) and part in _fields(value):
             value = getattr(value, part)
         elif isinstance(value, tuple) and _find_element(value, part) is not None:
             value = value[_find_element(value, part)]
@@ -433,7 +284,7 @@ def _rebuild(value, items: list[tuple[list[str], Any]]):
     groups: dict[str, list] = {}
     for path, new in nested:
         groups.setdefault(path[0], []).append((path[1:], new))
-    if _is_spec(value):
+    if is_spec(value):
         changes = {}
         for head, sub in groups.items():
             if head not in _fields(value):
@@ -543,7 +394,7 @@ def scene_digest(scene: Scene) -> str:
 
 
 def _feed(digest, value) -> None:
-    if _is_spec(value):
+    if is_spec(value):
         digest.update(f"<{type(value).__name__}".encode())
         for f in dataclasses.fields(value):
             digest.update(f.name.encode())
