@@ -29,7 +29,6 @@ in phases 5 and 6 never spawn in the frame they are born in.
 """
 
 
-import math
 from dataclasses import dataclass
 
 import taichi as ti
@@ -149,7 +148,7 @@ class Lifecycle:
         return k
 
     @ti.func
-    def _trail_count(self, rule: ti.template(), i: ti.i32, frame_dt: ti.f32) -> ti.i32:
+    def _trail_count(self, rule: ti.template(), i: ti.i32) -> ti.i32:
         """Children due from a trail: floor(rate · age) less those already emitted.
 
         An integer count against the age keeps fractions of a child per frame
@@ -158,7 +157,7 @@ class Lifecycle:
         return ti.max(ti.i32(ti.floor(rule.rate * self.pool.age[i])) - rule.emitted[i], 0)
 
     @ti.func
-    def _request_count(self, i: ti.i32, frame_dt: ti.f32) -> ti.i32:
+    def _request_count(self, i: ti.i32) -> ti.i32:
         """Children slot ``i`` asks for this frame (phase 2; phase 5 spawns exactly these)."""
         p = self.pool
         state = ti.i32(p.state[i])
@@ -169,7 +168,7 @@ class Lifecycle:
                 for rule in ti.static(rules):
                     if ti.static(rule.is_trail):
                         if state == SlotState.ALIVE and self._born(i):
-                            n += self._trail_count(rule, i, frame_dt)
+                            n += self._trail_count(rule, i)
                     elif self._fires(rule, i, state):
                         n += rule.count
         return n
@@ -219,7 +218,7 @@ class Lifecycle:
                 for rule in ti.static(rules):
                     if ti.static(rule.is_trail):
                         if state == SlotState.ALIVE and self._born(i):
-                            n = self._trail_count(rule, i, frame_dt)
+                            n = self._trail_count(rule, i)
                             rule.emitted[i] += n
                             start = x
                             if ti.static(p.has_previous_position):
@@ -317,7 +316,7 @@ class Lifecycle:
             for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
                 n = 0
                 if ti.static(self.has_particle_requests):
-                    n = self._request_count(i, frame_dt)
+                    n = self._request_count(i)
                     # -1 marks a slot phase 6 must skip: free now, or refilled later this frame.
                     self.request_count[i] = n if p.state[i] != SlotState.FREE else -1
                 requests += n

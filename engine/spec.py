@@ -17,14 +17,14 @@ import math
 from dataclasses import dataclass, field
 
 from . import checks
-from .collide import COLLIDERS, KillBox, Plane
+from .collide import COLLIDERS, KillBox
 from .distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import FORCE_FIELDS, Air, Drag, Gravity
 from .pool import CATALOG
 from .render.camera import Camera
-from .render.looks import NETWORK_LOOKS, Ball, Floor, Hidden, Light, Sprite, Surface, Tube, check_look
+from .render.looks import NETWORK_LOOKS, Ball, Floor, Light, Sprite, Surface, Tube, check_look
 from .springs.network import SpringNetwork
 
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)

@@ -1,7 +1,5 @@
 """The sprite rasterizer: projection, size, energy, and determinism of the additive buffer."""
 
-import math
-
 import numpy as np
 import pytest
 

@@ -1,6 +1,5 @@
 """Running the whole report and writing its CSV, summary and plots."""
 
-import csv
 import math
 import os
 import time
