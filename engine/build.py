@@ -45,14 +45,16 @@ def plan_attributes(scene: Scene) -> dict[str, Attribute]:
     needed = ["position", "velocity", "mass"]
     if len(kinds) > 1:
         needed.append("kind")
-    if any(k.lifespan is not None or k.trails for k in kinds):  # trails count by age
+    if any(k.lifespan is not None or k.trails or k.spin is not None for k in kinds):  # trails, spin go by age
         needed += ["age", "lifespan"]
     if any(constant_or_none(k.color) is None for k in visible):
         needed.append("color")
     if any(isinstance(k.look, (Sprite, Streak)) and constant_or_none(k.size) is None for k in visible):
         needed.append("size")
-    if any(k.rotation is not None for k in kinds):
+    if any(k.rotation is not None or k.spin is not None for k in kinds):
         needed.append("rotation")
+    if any(k.spin is not None for k in kinds):
+        needed.append("spin")
     if any(k.trails or isinstance(k.look, Streak) for k in kinds):
         needed.append("previous_position")
     if any(k.spawn_rules for k in kinds):

@@ -33,9 +33,11 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
     sample_color = kind.color.sampler(3, streams, f"{kind.name}.color")
     sample_size = kind.size.sampler(1, streams, f"{kind.name}.size")
     sample_rotation = kind.rotation.sampler(1, streams, f"{kind.name}.rotation") if kind.rotation else None
+    sample_spin = kind.spin.sampler(1, streams, f"{kind.name}.spin") if kind.spin else None
     custom = [(pool.custom[name], dist.dim, dist.sampler(dist.dim, streams, f"{kind.name}.{name}"))
               for name, dist in kind.attributes.items()]
     has_lifespan, has_rotation = sample_lifespan is not None, sample_rotation is not None
+    has_spin = sample_spin is not None
     trail_counters = list(pool.trail_emitted)
     p = pool
 
@@ -64,6 +66,11 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
             if ti.static(has_rotation):
                 angle = sample_rotation(seed, own, event)
             p.rotation[slot] = angle
+        if ti.static(p.has_spin):
+            spin = 0.0
+            if ti.static(has_spin):
+                spin = sample_spin(seed, own, event)
+            p.spin[slot] = spin
         if ti.static(p.has_previous_position):
             p.previous_position[slot] = x
         if ti.static(p.has_serial):

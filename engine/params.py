@@ -57,7 +57,7 @@ UNITS: dict[str, str] = {
     "gravity": "m/s²", "acceleration": "m/s²", "exposure": "× light", "seed": "",
     "background": "linear RGB", "background_top": "linear RGB",
     "density": "kg/m³", "wind": "m/s", "gust": "× wind", "gust_period": "s", "gust_length": "m",
-    "lifespan": "s", "mass": "kg", "color": "linear RGB", "size": "m", "rotation": "rad",
+    "lifespan": "s", "mass": "kg", "color": "linear RGB", "size": "m", "rotation": "rad", "spin": "rad/s",
     "coefficient": "c_d", "area": "m²", "intensity": "× colour", "fade": "exponent",
     "flash": "of life", "shrink": "of radius",
     "velocity": "m/s", "rate": "1/s", "Emitter.start": "s", "Emitter.stop": "s", "Burst.time": "s",

@@ -156,6 +156,8 @@ class ParticleKind:
         trails: emitters riding on it.
         look: how it is drawn (:mod:`engine.render.looks`).
         rotation: initial orientation for rendering, rad (``None``: not kept).
+        spin: angular speed of that orientation, rad/s (``None``: none); the
+            drawn angle is rotation + spin · age.
         attributes: extra named per-particle attributes and their initial
             distributions (a number or three numbers each).
     """
@@ -173,6 +175,7 @@ class ParticleKind:
     trails: tuple[Trail, ...] = ()
     look: object = field(default_factory=Sprite)
     rotation: object = None
+    spin: object = None
     attributes: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -195,6 +198,8 @@ class ParticleKind:
         check_look(f"{self.name}.look", self.look)
         if self.rotation is not None:
             object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
+        if self.spin is not None:
+            object.__setattr__(self, "spin", as_distribution(f"{self.name}.spin", self.spin, 1))
         extra = {}
         for key, value in dict(self.attributes).items():
             _name("attribute", key)
