@@ -191,6 +191,17 @@ class MeshSurface:
         object.__setattr__(self, "vertices", vertices)
         object.__setattr__(self, "triangles", triangles.astype(np.int32))
 
+    @classmethod
+    def from_obj(cls, path, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> "MeshSurface":
+        """The mesh of the OBJ file at ``path`` (see :mod:`engine.emit.obj`),
+        its positions times ``scale`` plus ``offset`` [m]."""
+        from .obj import load_obj
+
+        mesh = load_obj(path)
+        scale = checks.positive("MeshSurface.from_obj scale", scale)
+        offset = np.asarray(checks.vec3("MeshSurface.from_obj offset", offset))
+        return cls(mesh.vertices * scale + offset, mesh.triangles)
+
     def triangle_areas(self) -> np.ndarray:
         """(T,) float64, m²."""
         v = np.asarray(self.vertices, dtype=np.float64)[np.asarray(self.triangles)]
