@@ -86,7 +86,73 @@ class Streak:
     name = "streak"
 
 
-LOOKS = (Sprite, Dot, Streak, Hidden)
+# --- mesh particles: a small solid at each particle, through the depth buffer ---
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Mesh:
+    """A small opaque mesh at each particle (confetti, debris), shaded under the
+    scene's light and depth-tested against all other geometry.
+
+    The drawn mesh is the unit mesh of :mod:`engine.render.meshes` times
+    ``scale`` along its model axes, times the particle's size [m], turned by
+    the angle rotation + spin · age [rad] about the particle's ``spin_axis``,
+    at its position.
+
+    Attributes:
+        shape: ``"cube"``, ``"tetrahedron"``, ``"octahedron"``, ``"quad"`` (a flat
+            square, two-sided: confetti) or ``"obj"``.
+        obj: path of a Wavefront OBJ file when ``shape`` is ``"obj"``; read when the
+            look is made, centred and scaled to circumradius 1.
+        pattern: Solid, Checker or Stripes over each face's uv; ``None`` paints the
+            particle's own colour.
+        scale: stretch of the unit mesh along model x, y, z (confetti strips: (1, 0.4, 1)).
+    """
+
+    shape: str = "cube"
+    obj: str | None = None
+    pattern: object = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def __post_init__(self):
+        import os
+
+        from . import meshes
+
+        if self.shape == "obj":
+            if not isinstance(self.obj, (str, os.PathLike)):
+                raise EmberError("Mesh.obj must be the path of an OBJ file when Mesh.shape is 'obj'")
+            from ..emit.obj import load_obj
+
+            loaded = load_obj(self.obj)
+            data = meshes.from_arrays(loaded.vertices, loaded.triangles, name=str(self.obj))
+        else:
+            if self.obj is not None:
+                raise EmberError(f"Mesh.obj is read only when Mesh.shape is 'obj', not {self.shape!r}")
+            data = meshes.builtin(self.shape)
+        if self.pattern is not None and not isinstance(self.pattern, PATTERNS):
+            raise EmberError(f"Mesh.pattern must be None (the particle's colour) or one of "
+                             f"{', '.join(p.__name__ for p in PATTERNS)}")
+        scale = checks.vec3("Mesh.scale", self.scale)
+        for value in scale:
+            checks.positive("Mesh.scale", value)
+        object.__setattr__(self, "scale", scale)
+        object.__setattr__(self, "_data", data)
+
+    @property
+    def data(self):
+        """The unit mesh (:class:`engine.render.meshes.MeshData`)."""
+        return self._data
+
+    @property
+    def uses_particle_color(self) -> bool:
+        return self.pattern is None
+
+    name = "mesh"
+
+
+LOOKS = (Sprite, Dot, Streak, Hidden, Mesh)
 
 
 def check_look(name: str, look) -> None:
