@@ -25,7 +25,7 @@ from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
 from .render.geometry import GeometryRenderer
-from .render.looks import Hidden, Sprite, Streak
+from .render.looks import Hidden, Mesh, Sprite, Streak
 from .render.sprites import KindLook, SpriteRenderer
 from .rng import StreamAllocator
 from .solver import KindMotion, Solver
@@ -47,14 +47,17 @@ def plan_attributes(scene: Scene) -> dict[str, Attribute]:
         needed.append("kind")
     if any(k.lifespan is not None or k.trails or k.spin is not None for k in kinds):  # trails, spin go by age
         needed += ["age", "lifespan"]
-    if any(constant_or_none(k.color) is None for k in visible):
+    painted = [k for k in visible if not isinstance(k.look, Mesh) or k.look.uses_particle_color]
+    if any(constant_or_none(k.color) is None for k in painted):
         needed.append("color")
-    if any(isinstance(k.look, (Sprite, Streak)) and constant_or_none(k.size) is None for k in visible):
+    if any(isinstance(k.look, (Sprite, Streak, Mesh)) and constant_or_none(k.size) is None for k in visible):
         needed.append("size")
     if any(k.rotation is not None or k.spin is not None for k in kinds):
         needed.append("rotation")
     if any(k.spin is not None for k in kinds):
         needed.append("spin")
+    if any(k.tumbles and constant_or_none(k.spin_axis) is None for k in kinds):  # None: random per piece
+        needed.append("spin_axis")
     if any(k.trails or isinstance(k.look, Streak) for k in kinds):
         needed.append("previous_position")
     if any(k.spawn_rules for k in kinds):
@@ -142,14 +145,17 @@ class World:
         self.solver = Solver(self.pool, [None if k.name in network_kinds else self._motion(k) for k in scene.kinds],
                              scene.substeps, scene.dt, scene.bounds.outside_func() if scene.bounds else None)
         has_geometry = (scene.floor is not None or bool(scene.props)
-                        or any(not isinstance(n.look, Hidden) for n in scene.networks))
+                        or any(not isinstance(n.look, Hidden) for n in scene.networks)
+                        or any(isinstance(k.look, Mesh) for k in scene.kinds))
         self.framebuffer = Framebuffer(width, height, geometry=has_geometry)
         self.geometry = None
         if has_geometry:
             offsets = self.networks.offsets if self.networks is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
-                                             floor=scene.floor, balls=scene.props)
-        looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
+                                             floor=scene.floor, balls=scene.props, kinds=scene.kinds)
+        # Mesh particles are opaque geometry, drawn above; the sprite pass skips them.
+        looks = [KindLook(Hidden() if isinstance(k.look, Mesh) else k.look, constant_or_none(k.color),
+                          constant_or_none(k.size)) for k in scene.kinds]
         self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer, self.geometry)
 
     # -- compile --------------------------------------------------------------

@@ -8,7 +8,7 @@ kind, so a particle's values depend only on (seed, serial, event key).
 
 import taichi as ti
 
-from .distributions import Constant
+from .distributions import Constant, Directional, OnSphere
 from .pool import ParticlePool, SlotState
 from .rng import StreamAllocator
 
@@ -34,10 +34,15 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
     sample_size = kind.size.sampler(1, streams, f"{kind.name}.size")
     sample_rotation = kind.rotation.sampler(1, streams, f"{kind.name}.rotation") if kind.rotation else None
     sample_spin = kind.spin.sampler(1, streams, f"{kind.name}.spin") if kind.spin else None
+    # A tumbling mesh's axis; drawn only when the pool keeps it (a constant axis is compiled into the renderer).
+    sample_axis = None
+    if kind.tumbles and pool.has_spin_axis:
+        axis_dist = kind.spin_axis if kind.spin_axis is not None else Directional(OnSphere())
+        sample_axis = axis_dist.sampler(3, streams, f"{kind.name}.spin_axis")
     custom = [(pool.custom[name], dist.dim, dist.sampler(dist.dim, streams, f"{kind.name}.{name}"))
               for name, dist in kind.attributes.items()]
     has_lifespan, has_rotation = sample_lifespan is not None, sample_rotation is not None
-    has_spin = sample_spin is not None
+    has_spin, has_axis = sample_spin is not None, sample_axis is not None
     trail_counters = list(pool.trail_emitted)
     p = pool
 
@@ -71,6 +76,11 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
             if ti.static(has_spin):
                 spin = sample_spin(seed, own, event)
             p.spin[slot] = spin
+        if ti.static(p.has_spin_axis):
+            axis = vec3(0.0, 0.0, 1.0)
+            if ti.static(has_axis):
+                axis = sample_axis(seed, own, event, zero)
+            p.spin_axis[slot] = axis
         if ti.static(p.has_previous_position):
             p.previous_position[slot] = x
         if ti.static(p.has_serial):

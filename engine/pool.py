@@ -69,6 +69,7 @@ CATALOG: dict[str, Attribute] = {
     "size": Attribute(1, ti.f32, "m", "per-particle sprite radius drawn at creation"),
     "rotation": Attribute(1, ti.f32, "rad", "orientation kept for rendering"),
     "spin": Attribute(1, ti.f32, "rad/s", "angular speed of that orientation (angle = rotation + spin · age)"),
+    "spin_axis": Attribute(3, ti.f32, "unit", "axis a mesh particle's orientation turns about"),
     "previous_position": Attribute(3, ti.f32, "m", "position at the start of the frame (trails)"),
     "serial": Attribute(1, ti.u32, "", "spawn serial: the key of its children's random draws"),
     "contact": Attribute(1, ti.u8, "", "touched a collider this frame (spawn on contact)"),

@@ -24,7 +24,7 @@ from .errors import EmberError
 from .forces import FORCE_FIELDS, Air, Drag, Gravity
 from .pool import CATALOG
 from .render.camera import Camera
-from .render.looks import NETWORK_LOOKS, Ball, Floor, Light, Sprite, Surface, Tube, check_look
+from .render.looks import NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
 from .springs.network import SpringNetwork
 
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)
@@ -158,6 +158,10 @@ class ParticleKind:
         rotation: initial orientation for rendering, rad (``None``: not kept).
         spin: angular speed of that orientation, rad/s (``None``: none); the
             drawn angle is rotation + spin · age.
+        spin_axis: for a :class:`~engine.render.looks.Mesh` look, the axis that
+            angle turns about, a 3-vector distribution normalised when drawn
+            (``None``: uniformly random on the sphere, ``Directional(OnSphere())``,
+            so every piece tumbles its own way).
         attributes: extra named per-particle attributes and their initial
             distributions (a number or three numbers each).
     """
@@ -176,6 +180,7 @@ class ParticleKind:
     look: object = field(default_factory=Sprite)
     rotation: object = None
     spin: object = None
+    spin_axis: object = None
     attributes: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -200,6 +205,14 @@ class ParticleKind:
             object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
         if self.spin is not None:
             object.__setattr__(self, "spin", as_distribution(f"{self.name}.spin", self.spin, 1))
+        if self.spin_axis is not None:
+            if not isinstance(self.look, Mesh):
+                raise EmberError(f"{self.name}.spin_axis turns a Mesh look; {self.name}.look is "
+                                 f"{type(self.look).__name__}")
+            axis = as_distribution(f"{self.name}.spin_axis", self.spin_axis, 3)
+            if isinstance(axis, Constant) and not any(axis.value):
+                raise EmberError(f"{self.name}.spin_axis must not be (0, 0, 0)")
+            object.__setattr__(self, "spin_axis", axis)
         extra = {}
         for key, value in dict(self.attributes).items():
             _name("attribute", key)
@@ -207,6 +220,11 @@ class ParticleKind:
                 raise EmberError(f"{self.name}.attributes.{key} clashes with a built-in attribute")
             extra[key] = value if isinstance(value, DISTRIBUTIONS) else Constant(value)
         object.__setattr__(self, "attributes", extra)
+
+    @property
+    def tumbles(self) -> bool:
+        """It draws a mesh with an orientation, so it needs a rotation axis."""
+        return isinstance(self.look, Mesh) and (self.rotation is not None or self.spin is not None)
 
     @property
     def spawn_rules(self) -> tuple:

@@ -13,7 +13,8 @@ anti-aliases every edge. Sprites are then depth-tested against the samples
 Triangles use perspective-correct interpolation (1/z and uv/z are linear in
 screen space). Tubes are capsules around each segment, with the depth of the
 round surface facing the camera, so a rope in front of itself overlaps
-correctly.
+correctly. Particles of a :class:`~engine.render.looks.Mesh` look are drawn
+as small meshes through the same buffer (:mod:`engine.render.instances`).
 """
 
 import math
@@ -25,7 +26,8 @@ from .. import fields
 
 from ..pool import ParticlePool, SlotState
 from .framebuffer import Framebuffer
-from .looks import Checker, Solid, Stripes, Surface, Tube
+from .instances import MeshInstances
+from .looks import Checker, Mesh, Solid, Stripes, Surface, Tube
 
 vec3 = ti.math.vec3
 vec2 = ti.math.vec2
@@ -72,17 +74,18 @@ def _pattern_func(pattern):
 
 @ti.data_oriented
 class GeometryRenderer:
-    """Draws network surfaces and tubes into ``framebuffer``'s geometry layer.
+    """Draws network surfaces, tubes and mesh particles into ``framebuffer``'s geometry layer.
 
     Args:
         pool: node positions are ``pool.position[k]`` for node k.
         networks, offsets: the scene's networks and their first node indices.
         light: :class:`engine.render.looks.Light`.
+        kinds: the scene's particle kinds; those with a Mesh look are drawn here.
         supersample: samples per pixel side (2: 4 samples per pixel).
     """
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
-                 balls=(), supersample: int = 2):
+                 balls=(), kinds=(), supersample: int = 2):
         self.pool = pool
         self.framebuffer = framebuffer
         self.ss = supersample
@@ -135,6 +138,11 @@ class GeometryRenderer:
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
         self.balls = [(b.center, b.radius, _pattern_func(b.pattern)) for b in balls]
+        self.has_meshes = any(isinstance(k.look, Mesh) for k in kinds)
+        self.meshes = None
+        if self.has_meshes:
+            self.meshes = MeshInstances(pool, kinds, self.triangle_count + self.segment_count,
+                                        BALL_BASE - len(self.balls), _pattern_func)
         self.has_floor = floor is not None
         if floor is not None:
             self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
@@ -142,7 +150,7 @@ class GeometryRenderer:
 
     @property
     def active(self) -> bool:
-        return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls)
+        return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls) or self.has_meshes
 
     def stage_names(self) -> list[str]:
         names = ["render: floor"] if self.has_floor else []
@@ -151,6 +159,8 @@ class GeometryRenderer:
             names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
         if self.has_segments:
             names.append(f"render: {self.segment_count} tube segments, depth-buffered")
+        if self.has_meshes:
+            names += self.meshes.stage_names()
         return names
 
     # -- projection -----------------------------------------------------------
@@ -221,18 +231,15 @@ class GeometryRenderer:
                 nodes = self.triangle_nodes[k]
                 if (p.state[nodes[0]] == SlotState.ALIVE and p.state[nodes[1]] == SlotState.ALIVE
                         and p.state[nodes[2]] == SlotState.ALIVE):
-                    s0, z0 = self._project(p.position[nodes[0]], eye, right, up, forward, focal)
-                    s1, z1 = self._project(p.position[nodes[1]], eye, right, up, forward, focal)
-                    s2, z2 = self._project(p.position[nodes[2]], eye, right, up, forward, focal)
-                    if z0 > NEAR and z1 > NEAR and z2 > NEAR:
-                        lo = ti.max(ti.floor(ti.min(ti.min(s0, s1), s2)), 0.0)
-                        hi = ti.min(ti.ceil(ti.max(ti.max(s0, s1), s2)), vec2(self.width - 1, self.height - 1))
-                        for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
-                            for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
-                                b, ok = self._barycentric(s0, s1, s2, vec2(px + 0.5, py + 0.5))
-                                if ok and b.min() >= 0.0:
-                                    depth = 1.0 / (b[0] / z0 + b[1] / z1 + b[2] / z2)
-                                    ti.atomic_min(self.visibility[py, px], self._key(depth, k))
+                    self._fill_triangle(p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]], k,
+                                        eye, right, up, forward, focal)
+        if ti.static(self.has_meshes):
+            m = self.meshes
+            # One parallel loop over every (slot, triangle) pair of the mesh kinds.
+            for i, t in ti.ndrange(p.capacity, m.per_slot):
+                drawn, w0, w1, w2 = m.corners(i, t)
+                if drawn:
+                    self._fill_triangle(w0, w1, w2, m.first + i * m.per_slot + t, eye, right, up, forward, focal)
         if ti.static(self.has_segments):
             for k in range(self.segment_count):
                 a, b = self.segment_nodes[k][0], self.segment_nodes[k][1]
@@ -257,6 +264,23 @@ class GeometryRenderer:
                                     bulge = radius * ti.sqrt(1.0 - (distance / r) ** 2)
                                     key = self._key(ti.max(axis_depth - bulge, NEAR), self.triangle_count + k)
                                     ti.atomic_min(self.visibility[py, px], key)
+
+    @ti.func
+    def _fill_triangle(self, w0: vec3, w1: vec3, w2: vec3, primitive: ti.i32, eye: vec3, right: vec3, up: vec3,
+                       forward: vec3, focal: ti.f32):
+        """Rasterise a world-space triangle's bounding box into the visibility buffer."""
+        s0, z0 = self._project(w0, eye, right, up, forward, focal)
+        s1, z1 = self._project(w1, eye, right, up, forward, focal)
+        s2, z2 = self._project(w2, eye, right, up, forward, focal)
+        if z0 > NEAR and z1 > NEAR and z2 > NEAR:
+            lo = ti.max(ti.floor(ti.min(ti.min(s0, s1), s2)), 0.0)
+            hi = ti.min(ti.ceil(ti.max(ti.max(s0, s1), s2)), vec2(self.width - 1, self.height - 1))
+            for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                    b, ok = self._barycentric(s0, s1, s2, vec2(px + 0.5, py + 0.5))
+                    if ok and b.min() >= 0.0:
+                        depth = 1.0 / (b[0] / z0 + b[1] / z1 + b[2] / z2)
+                        ti.atomic_min(self.visibility[py, px], self._key(depth, primitive))
 
     @ti.func
     def _sample_ray(self, y: ti.i32, x: ti.i32, right: vec3, up: vec3, forward: vec3, focal: ti.f32) -> vec3:
@@ -317,6 +341,23 @@ class GeometryRenderer:
             if self.triangle_look[k] == look:
                 albedo = pattern(uv)
         return self._lit(albedo, n)
+
+    @ti.func
+    def _shade_mesh(self, primitive: ti.i32, q: vec2, eye: vec3, right: vec3, up: vec3, forward: vec3,
+                    focal: ti.f32) -> vec3:
+        m = self.meshes
+        rel = primitive - m.first
+        i, t = rel // m.per_slot, rel % m.per_slot
+        _drawn, w0, w1, w2 = m.corners(i, t)
+        s0, z0 = self._project(w0, eye, right, up, forward, focal)
+        s1, z1 = self._project(w1, eye, right, up, forward, focal)
+        s2, z2 = self._project(w2, eye, right, up, forward, focal)
+        b, _ok = self._barycentric(s0, s1, s2, q)
+        weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
+        n = (w1 - w0).cross(w2 - w0).normalized(1e-30)  # flat: one facet, one normal
+        if n.dot(eye - w0) < 0.0:
+            n = -n  # two-sided: light the side facing the camera
+        return self._lit(m.albedo(i, t, weights / weights.sum()), n)
 
     @ti.func
     def _shade_segment(self, k: ti.i32, q: vec2, eye: vec3, right: vec3, up: vec3, forward: vec3,
@@ -406,6 +447,9 @@ class GeometryRenderer:
                         if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
                             color += self._shade_segment(primitive - self.triangle_count, q, eye, right, up,
                                                          forward, focal)
+                    if ti.static(self.has_meshes):
+                        if self.meshes.first <= primitive < self.meshes.end:
+                            color += self._shade_mesh(primitive, q, eye, right, up, forward, focal)
                 self.sample_depth[py, px] = depth
             fb.geometry_color[y, x] = color / (s * s)
             fb.geometry_coverage[y, x] = (covered + covered_weight) / (s * s)
