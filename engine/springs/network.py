@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import checks
 from ..errors import EmberError
+from .self_collision import SelfCollision
 
 
 @checks.suggest_keywords
@@ -128,6 +129,9 @@ class SpringNetwork:
         segments: (s, 2) node pairs drawn as tubes (ropes); default the springs.
         pins: held or scripted nodes.
         look: how the network is drawn (:mod:`engine.render.looks`).
+        self_collision: :class:`SelfCollision` to keep its nodes a thickness
+            apart where the sheet folds onto itself (``None``: off, nothing
+            compiled or allocated for it).
     """
 
     kind: str
@@ -145,6 +149,7 @@ class SpringNetwork:
     pins: tuple[Pin, ...] = ()
     look: object = None
     name: str = "network"
+    self_collision: SelfCollision | None = None
 
     def __post_init__(self):
         positions = _array(f"{self.name}.positions", self.positions, (3,), np.float64)
@@ -177,6 +182,8 @@ class SpringNetwork:
         segments = springs if self.segments is None else _array(f"{self.name}.segments", self.segments, (2,), np.int64)
         self._check_indices("segments", segments, n)
         checks.non_negative(f"{self.name}.drag_coefficient", self.drag_coefficient)
+        if self.self_collision is not None and not isinstance(self.self_collision, SelfCollision):
+            raise EmberError(f"{self.name}.self_collision must be a SelfCollision, got {self.self_collision!r}")
         pins = tuple(self.pins)
         for pin in pins:
             if not isinstance(pin, Pin):
@@ -225,4 +232,4 @@ def concatenate_layers(*layers) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.concatenate(pairs), np.concatenate(stiffness), np.concatenate(damping)
 
 
-__all__ = ["Keyframes", "Oscillation", "Pin", "SpringLayer", "SpringNetwork", "concatenate_layers"]
+__all__ = ["Keyframes", "Oscillation", "Pin", "SelfCollision", "SpringLayer", "SpringNetwork", "concatenate_layers"]

@@ -203,6 +203,15 @@ class NetworkStage:
         damped = bool(self.has_springs and (cat([x.damping for x in networks]) > 0).any())
         #: Whether any internal force depends on velocity (dampers, air).
         self.velocity_dependent = damped or self.has_air
+        self.has_self_collision = any(x.self_collision is not None for x in networks)
+        if self.has_self_collision:
+            from .self_collision import SelfCollisionStage
+
+            per_node = lambda value: cat([np.full(x.node_count, value(x.self_collision) if x.self_collision  # noqa: E731
+                                                  else 0.0) for x in networks])
+            self.self_collision = SelfCollisionStage(
+                self, per_node(lambda c: c.thickness), per_node(lambda c: c.friction),
+                cat([np.full(x.node_count, k) for k, x in enumerate(networks)]))
         if hasattr(self.integrator, "network_solver"):  # implicit: a solver with its own fields
             self._solver = self.integrator.network_solver(self)
             self._integrator_substep = self._solver.substep_func()
@@ -242,6 +251,8 @@ class NetworkStage:
         names.append(f"springs: integrate: {self.integrator.name}")
         if self.has_colliders:
             names.append("springs: collide")
+        if self.has_self_collision:
+            names.append(self.self_collision.stage_name())
         return names
 
     # -- what integrators call (see engine/integrate) --------------------------
@@ -421,6 +432,7 @@ class NetworkStage:
         """One substep, its loops parallel."""
         self._begin(first)
         self._integrator_substep(t, dt)
+        self._collide_self(t + dt)
         self._end(dt)
 
     @ti.kernel
@@ -430,7 +442,18 @@ class NetworkStage:
         for s in range(count):
             self._begin(ti.i32(s == 0))
             self._integrator_substep(t0 + s * dt, dt)
+            self._collide_self(t0 + (s + 1) * dt)
             self._end(dt)
+
+    @ti.func
+    def _collide_self(self, t: ti.f32):
+        """Self-collision after the integration of a substep that ends at time t [s]."""
+        if ti.static(self.has_self_collision):
+            self.self_collision.resolve(t)
+
+    @ti.kernel
+    def _collide_self_kernel(self, t: ti.f32):
+        self._collide_self(t)
 
     @ti.kernel
     def _begin_kernel(self, first: ti.i32):
@@ -448,6 +471,8 @@ class NetworkStage:
             for s in range(count):
                 self._begin_kernel(int(s == 0))
                 self._solver.parallel_substep(t0 + s * dt, dt)
+                if self.has_self_collision:
+                    self._collide_self_kernel(t0 + (s + 1) * dt)
                 self._end_kernel(dt)
         else:
             for s in range(count):

@@ -48,7 +48,8 @@ def grid_index(nx: int, i, j):
 
 def cloth_grid(kind: str, origin, width_axis, height_axis, nx: int, ny: int, mass: float,
                structural: SpringLayer, shear: SpringLayer | None = None, bending: SpringLayer | None = None,
-               drag_coefficient: float = 1.0, pins=(), look=None, name: str = "cloth") -> SpringNetwork:
+               drag_coefficient: float = 1.0, pins=(), look=None, name: str = "cloth",
+               self_collision=None) -> SpringNetwork:
     """A rectangular sheet of ``nx`` × ``ny`` nodes.
 
     Node (i, j) sits at origin + width_axis · i/(nx−1) + height_axis · j/(ny−1)
@@ -60,6 +61,7 @@ def cloth_grid(kind: str, origin, width_axis, height_axis, nx: int, ny: int, mas
         structural: springs to the 4-neighbours; shear: both diagonals of each
             cell; bending: springs two nodes apart along rows and columns.
         drag_coefficient: c_d of the sheet's triangles in the air.
+        self_collision: a :class:`~engine.springs.SelfCollision` (``None``: off).
     """
     checks.count("cloth.nx", nx, minimum=2)
     checks.count("cloth.ny", ny, minimum=2)
@@ -88,7 +90,7 @@ def cloth_grid(kind: str, origin, width_axis, height_axis, nx: int, ny: int, mas
     masses = np.full(nx * ny, checks.positive("cloth.mass", mass) / (nx * ny))
     return SpringNetwork(kind, positions, springs, stiffness, damping, masses=masses, triangles=triangles,
                          uvs=np.stack([u, v], axis=1), drag_coefficient=drag_coefficient, pins=tuple(pins),
-                         look=look, name=name)
+                         look=look, name=name, self_collision=self_collision)
 
 
 def soft_lattice(kind: str, origin, size, counts, mass: float, structural: SpringLayer,
