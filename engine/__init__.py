@@ -11,6 +11,7 @@ from .distributions import AlongNormal, Choice, Constant, Directional, Gaussian,
 from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import Air, Attractor, Drag, Gravity
+from .playback import frames
 from .render import Camera, Dot, Hidden, Sprite
 from .render.looks import Streak
 from .render.looks import Ball, Checker, Floor, Light, Solid, Stripes, Surface, Tube
@@ -24,6 +25,6 @@ __all__ = [
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
     "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
     "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
-    "Streak", "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "grid_index", "init", "rope",
+    "Streak", "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "frames", "grid_index", "init", "rope",
     "soft_lattice",
 ]

@@ -70,7 +70,16 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
     render.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 1280x720)")
     render.add_argument("--seed", type=int, help="random seed (default: the preset's)")
-    render.add_argument("--out", help="output folder (default renders/PRESET)")
+    render.add_argument("--out", help="output folder of a PNG sequence (default renders/PRESET), or the file of an "
+                                      "animation (default renders/PRESET.gif, .webp, .apng or .mp4)")
+    render.add_argument("--format", choices=["png", "gif", "webp", "apng", "mp4"],
+                        help="png (a folder of frames, the default), gif, webp, apng or mp4; "
+                             "without it, taken from the suffix of --out")
+    render.add_argument("--contact-sheet", action="store_true",
+                        help="also write a contact sheet of 12 evenly spaced frames "
+                             "(OUT/contact_sheet.png, or NAME.sheet.png beside NAME.gif)")
+    render.add_argument("--transparent", action="store_true",
+                        help="RGBA frames with the background left out, for compositing (png, webp, apng)")
     render.add_argument("--arch", default="auto", help="auto, cpu, gpu, cuda, vulkan or metal (default auto)")
     render.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     render.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -85,6 +94,18 @@ def _parser() -> argparse.ArgumentParser:
                         help="save the simulation state every K frames (OUT/checkpoint.npz)")
     render.add_argument("--resume", action="store_true",
                         help="continue from the checkpoint in the output folder, with the same options")
+    preview = commands.add_parser("preview", help="play a preset in a window, in real time")
+    preview.add_argument("preset", help="a preset name (see `ember list`) or a path to an effect .py file")
+    preview.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 960x540)")
+    preview.add_argument("--seed", type=int, help="random seed (default: the preset's)")
+    preview.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
+    preview.add_argument("--frames", type=int, help="frames before it starts over (default: the preset's duration)")
+    preview.add_argument("--arch", default="auto", help="auto, cpu, gpu, cuda, vulkan or metal (default auto)")
+    preview.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    preview.add_argument("--substeps", default="auto", help="substeps per frame, or auto (default)")
+    preview.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
+                         help=f"time integrator: {', '.join(INTEGRATORS)}")
+    _add_override_options(preview)
     return parser
 
 
@@ -156,11 +177,18 @@ def _render(args) -> int:
     return execute(prepare(args))
 
 
+def _preview(args) -> int:
+    from .preview import prepare, run
+
+    return run(prepare(args))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ember`` console script; returns the exit code."""
     try:
         args = _parser().parse_args(argv)
-        handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report}[args.command]
+        handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report,
+                   "preview": _preview}[args.command]
         return handler(args)
     except EmberError as error:
         if getattr(error, "details", ""):

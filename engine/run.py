@@ -13,7 +13,7 @@ from . import checkpoint
 from .build import World
 from .health import EVERY as HEALTH_EVERY
 from .health import Health
-from .render.output import FrameWriter
+from .outputs import PngSequence
 from .timing import MedianMeter
 
 
@@ -33,6 +33,7 @@ class RenderSummary:
     stopped: str = ""  # the signal that stopped the render early, if one did
     checkpoint_frame: int | None = None  # frames covered by the last checkpoint saved
     checkpoint_path: Path | None = None
+    outputs: list[str] = field(default_factory=list)  # a line for each file or sequence written
 
     def lines(self) -> list[str]:
         s = self.stats
@@ -49,11 +50,11 @@ class RenderSummary:
             lines.append(f"resumed       after frame {self.first - 1}, from the checkpoint")
         if self.stopped:
             last = self.first + self.frames - 1
-            lines.append(f"stopped       by {self.stopped} after frame {last}; every frame on disk is complete")
+            lines.append(f"stopped       by {self.stopped} after frame {last}; every file on disk is complete")
         if self.checkpoint_path is not None:
             lines.append(f"checkpoint    saved after frame {self.checkpoint_frame - 1} in {self.checkpoint_path} "
                          "(continue with --resume)")
-        return lines
+        return lines + self.outputs
 
 
 class Progress:
@@ -81,34 +82,47 @@ class Progress:
             self.stream.flush()
 
 
-def render_sequence(world: World, frames: int, directory: Path, progress: bool = True,
-                    checkpoint_every: int | None = None, stop=None) -> RenderSummary:
-    """Step and render ``frames`` frames of ``world`` into ``directory/frame_NNNN.png``.
+def render_sequence(world: World, frames: int, directory: Path | None, progress: bool = True,
+                    checkpoint_every: int | None = None, stop=None, output=None,
+                    transparent: bool = False) -> RenderSummary:
+    """Step and render ``frames`` frames of ``world`` into ``output`` (default: ``directory/frame_NNNN.png``).
 
     Frames are numbered from ``world.frame``: 0 for a new world, the
     checkpoint's frame for one restored with :func:`engine.checkpoint.restore`.
+    Each frame is handed to the output as soon as it is rendered.
 
     Args:
+        directory: the folder of the PNG sequence and of the checkpoint;
+            may be ``None`` when ``output`` is given and no checkpoints are kept.
         checkpoint_every: after every frame whose count is a multiple of it,
             wait for the frames queued so far to reach the disk, then save the
             world to ``directory/checkpoint.npz`` (:mod:`engine.checkpoint`).
         stop: an object whose ``requested`` turns true to stop after the
             current frame (:class:`engine.interrupts.GracefulStop`); a render
-            that keeps checkpoints saves one before it stops.
+            that keeps checkpoints saves one before it stops, and animated
+            outputs are finished with the frames rendered so far.
+        output: a sink (:mod:`engine.outputs`), or :class:`engine.outputs.Outputs`
+            for several.
+        transparent: render (H, W, 4) RGBA frames with the background left
+            out (``World.render(transparent=True)``) instead of (H, W, 3) RGB.
     """
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    if directory is not None:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+    if output is None:
+        output = PngSequence(directory)
+    render = (lambda: world.render(transparent=True)) if transparent else world.render
     first = world.frame
     bar = Progress(frames) if progress else None
     summary = RenderSummary(frames=0, wall_seconds=0.0, first=first)
     start = time.perf_counter()
-    with FrameWriter(directory) as writer:
+    with output as writer:
         for index in range(first, first + frames):
             t0 = time.perf_counter()
             world.step()
             ti.sync()
             t1 = time.perf_counter()
-            image = world.render()
+            image = render()
             t2 = time.perf_counter()
             writer.put(index, image)
             summary.frames += 1
@@ -125,7 +139,8 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
                 writer.flush()  # the checkpoint must never be ahead of the frames on disk
                 summary.checkpoint_path = checkpoint.save(
                     world, directory / checkpoint.CHECKPOINT_NAME,
-                    extra={"checkpoint_every": checkpoint_every, "frames": first + frames})
+                    extra={"checkpoint_every": checkpoint_every, "frames": first + frames,
+                           "transparent": transparent})
                 summary.checkpoint_frame = index + 1
             if stopping:
                 summary.stopped = getattr(stop, "signal_name", "") or "a stop request"
@@ -135,4 +150,6 @@ def render_sequence(world: World, frames: int, directory: Path, progress: bool =
     summary.wall_seconds = time.perf_counter() - start
     summary.health.sample(world)
     summary.stats = world.stats()
+    reports = writer.report()
+    summary.outputs = reports if isinstance(reports, list) else [reports]
     return summary

@@ -12,34 +12,75 @@ from dataclasses import dataclass, field
 
 from .. import checks
 from ..errors import EmberError
+from .curves import Curve, Gradient
+from .textures import check_shape
+
+
+BLENDS = ("add", "over")
 
 
 def _check_common(look) -> None:
-    checks.non_negative(f"{type(look).__name__}.intensity", look.intensity)
-    checks.non_negative(f"{type(look).__name__}.fade", look.fade)
-    checks.unit_interval(f"{type(look).__name__}.flash", look.flash)
+    owner = type(look).__name__
+    checks.non_negative(f"{owner}.intensity", look.intensity)
+    checks.non_negative(f"{owner}.fade", look.fade)
+    checks.unit_interval(f"{owner}.flash", look.flash)
+    if look.color_over_life is not None and not isinstance(look.color_over_life, Gradient):
+        raise EmberError(f"{owner}.color_over_life must be a Gradient, got {look.color_over_life!r}")
+    for label in ("opacity_over_life", "size_over_life"):
+        curve = getattr(look, label, None)
+        if curve is None:
+            continue
+        if not isinstance(curve, Curve):
+            raise EmberError(f"{owner}.{label} must be a Curve, got {curve!r}")
+        if curve.lowest < 0.0:
+            raise EmberError(f"{owner}.{label} must not go below 0, got a key of {curve.lowest:g}")
 
 
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Sprite:
-    """A camera-facing soft round sprite of the particle's size (radius, m).
+    """A camera-facing sprite of the particle's size (radius, m), the seed's textured billboard.
 
     Attributes:
         intensity: multiplies the particle colour (HDR: > 1 glows).
         fade: exponent of the fade-out over life; 0 keeps full brightness.
         flash: fraction of life spent cooling from white to the colour.
         shrink: fraction of the radius lost by the end of life.
+        shape: ``"soft"`` (a smooth round dot), ``"star"``, ``"flare"``,
+            ``"smoke"``, a :class:`~engine.render.textures.Texture` or a
+            :class:`~engine.render.textures.Flipbook`
+            (:mod:`engine.render.textures`); turned by the particle's
+            rotation and spin where it has them.
+        blend: ``"add"`` adds light (fire, sparks, glows: order-free);
+            ``"over"`` composites premultiplied colour over what is behind,
+            back to front (smoke, spray, dust).
+        color_over_life: a :class:`Gradient` multiplying the colour over life.
+        opacity_over_life: a :class:`Curve` multiplying brightness (``add``)
+            or opacity (``over``) over life.
+        size_over_life: a :class:`Curve` multiplying the radius over life.
+        soft: soft-particle distance [m]: the sprite fades out over this
+            depth in front of opaque geometry instead of cutting into it
+            (0: a hard cut).
     """
 
     intensity: float = 1.0
     fade: float = 1.0
     flash: float = 0.0
     shrink: float = 0.0
+    shape: object = "soft"
+    blend: str = "add"
+    color_over_life: Gradient | None = None
+    opacity_over_life: Curve | None = None
+    size_over_life: Curve | None = None
+    soft: float = 0.0
 
     def __post_init__(self):
         _check_common(self)
         checks.unit_interval("Sprite.shrink", self.shrink)
+        check_shape("Sprite.shape", self.shape)
+        if self.blend not in BLENDS:
+            raise EmberError(f"Sprite.blend must be one of {', '.join(map(repr, BLENDS))}, got {self.blend!r}")
+        checks.non_negative("Sprite.soft", self.soft)
 
     name = "sprite"
 
@@ -47,11 +88,16 @@ class Sprite:
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Dot:
-    """A point: one pixel's worth of light, split bilinearly over four pixels."""
+    """A point: one pixel's worth of light, split bilinearly over four pixels.
+
+    ``fade``, ``flash``, ``intensity`` and the colour and opacity curves as for sprites.
+    """
 
     intensity: float = 1.0
     fade: float = 1.0
     flash: float = 0.0
+    color_over_life: Gradient | None = None
+    opacity_over_life: Curve | None = None
 
     def __post_init__(self):
         _check_common(self)
@@ -73,12 +119,16 @@ class Streak:
     """A line from where the particle was at the start of the frame to where it is
     now (seed: "Lines (from last position to current position)"): motion blur for
     sparks and rain. As wide as the particle's size (radius, m), at least a pixel,
-    with an anti-aliased edge; ``fade``, ``flash`` and ``intensity`` as for sprites.
+    with an anti-aliased edge; ``fade``, ``flash``, ``intensity`` and the
+    over-life curves as for sprites.
     """
 
     intensity: float = 1.0
     fade: float = 1.0
     flash: float = 0.0
+    color_over_life: Gradient | None = None
+    opacity_over_life: Curve | None = None
+    size_over_life: Curve | None = None
 
     def __post_init__(self):
         _check_common(self)
