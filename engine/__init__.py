@@ -9,8 +9,9 @@ from .build import World, build
 from .collide import BoxCollider, KillBox, Plane, SphereCollider
 from .distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
+from .emit.orbit import OrbitingDisk
 from .errors import EmberError
-from .forces import Air, Attractor, Drag, Gravity
+from .forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repeller, Vortex
 from .playback import frames
 from .render import Camera, Dot, Hidden, Sprite
 from .render.looks import Streak
@@ -21,6 +22,7 @@ from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
 from .springs import Keyframes, Oscillation, Pin, SpringLayer, SpringNetwork, cloth_grid, grid_index, rope, soft_lattice
 
 __all__ = [
+    "CurlNoise", "Gravitation", "OrbitingDisk", "Repeller", "Vortex",
     "Air", "AlongNormal", "Attractor", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
     "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",

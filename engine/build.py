@@ -21,6 +21,7 @@ from .errors import EmberError
 from .fields import FieldArena
 from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
+from .nbody import GravitationStage
 from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
@@ -142,8 +143,15 @@ class World:
         self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
                                    self._rules(streams, initializers))
         network_kinds = scene.network_kinds
-        self.solver = Solver(self.pool, [None if k.name in network_kinds else self._motion(k) for k in scene.kinds],
+        bodies = set(scene.gravitation.kinds) if scene.gravitation else set()
+        self.solver = Solver(self.pool, [None if k.name in network_kinds | bodies else self._motion(k)
+                                         for k in scene.kinds],
                              scene.substeps, scene.dt, scene.bounds.outside_func() if scene.bounds else None)
+        self.gravitation = None  # bodies move in their own stage (engine.nbody)
+        if bodies:
+            self.gravitation = GravitationStage(self.pool, scene.gravitation,
+                                                [(i, self._motion(k)) for i, k in enumerate(scene.kinds)
+                                                 if k.name in bodies], self.solver, self.integrator.name)
         has_geometry = (scene.floor is not None or bool(scene.props)
                         or any(not isinstance(n.look, Hidden) for n in scene.networks)
                         or any(isinstance(k.look, Mesh) for k in scene.kinds))
@@ -184,8 +192,13 @@ class World:
         for number, emitter in enumerate(self.scene.emitters):
             index = self.scene.kind_index(emitter.kind)
             label = emitter.name or f"{emitter.kind} emitter {number}"
-            common = dict(kind_index=index, initialize=initializers[index], sample_shape=emitter.shape.sampler(streams),
-                          sample_velocity=emitter.velocity.sampler(3, streams, f"{label}.velocity"))
+            if hasattr(emitter.shape, "moving_sampler"):  # its points carry velocities (engine.emit.orbit)
+                shape, velocity = emitter.shape.moving_sampler(
+                    streams, emitter.velocity.sampler(3, streams, f"{label}.velocity"))
+            else:
+                shape = emitter.shape.sampler(streams)
+                velocity = emitter.velocity.sampler(3, streams, f"{label}.velocity")
+            common = dict(kind_index=index, initialize=initializers[index], sample_shape=shape, sample_velocity=velocity)
             if emitter.rate > 0:
                 events.append(EmissionEvent(f"{label}, {emitter.rate:g}/s", rate=emitter.rate,
                                             start=emitter.start, stop=min(emitter.stop, 3.0e38),
@@ -240,6 +253,8 @@ class World:
         names = self.lifecycle.stage_names() + self.solver.stage_names()
         if self.networks is not None:
             names += self.networks.stage_names()
+        if self.gravitation is not None:
+            names += self.gravitation.stage_names()
         if self.geometry is not None:
             names += self.geometry.stage_names()
         return names + self.renderer.stage_names()
@@ -249,6 +264,8 @@ class World:
         next_time = (self.frame + 1) * self.frame_dt
         self.lifecycle.run(self.frame, self.time, next_time)
         self.solver.advance(self.time)
+        if self.gravitation is not None:
+            self.gravitation.advance(self.time)
         if self.networks is not None:
             self.networks.advance(self.time)
         self.time = next_time

@@ -42,7 +42,7 @@ CHECKPOINT_NAME = "checkpoint.npz"
 FORMAT_VERSION = 1
 
 #: Parts of a :class:`World` that hold no state across frames.
-RENDER_PARTS = ("framebuffer", "geometry", "renderer")
+RENDER_PARTS = ("framebuffer", "geometry", "renderer", "appearance", "translucent", "bloom")
 
 #: Settings a world is built with that a checkpoint must match.
 SETTINGS = ("scene", "width", "height", "seed", "integrator")

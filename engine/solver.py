@@ -63,6 +63,49 @@ class Solver:
         return names
 
     @ti.func
+    def substep_particle(self, motion: ti.template(), x: vec3, v: vec3, m: ti.f32, t: ti.f32, age: ti.f32,
+                         life: ti.f32, fate: ti.i32, touched: ti.i32):
+        """One substep of one particle: integrate, collide, kill by contact or
+        bounds, age and expire. Returns (x, v, age, fate, touched); a particle
+        not yet born (age < 0) waits, one already dead stays where it died."""
+        dt = ti.static(self.dt)
+        if fate == SlotState.ALIVE:
+            if age >= 0.0:
+                x, v = motion.step(x, v, m, t, dt)
+                for collide in ti.static(motion.colliders):
+                    x, v, hit = collide(x, v)
+                    touched |= hit
+                if ti.static(motion.die_on_contact):
+                    if touched:
+                        fate = SlotState.TOUCHED
+                if ti.static(self.has_bounds):
+                    if self.outside(x):
+                        fate = SlotState.CULLED
+        if ti.static(self.pool.has_age):
+            age += dt
+            if fate == SlotState.ALIVE and age >= life:
+                fate = SlotState.EXPIRED
+        return x, v, age, fate, touched
+
+    @ti.func
+    def store_particle(self, i: ti.i32, motion: ti.template(), x: vec3, v: vec3, age: ti.f32, fate: ti.i32,
+                       touched: ti.i32):
+        """Write particle i back, culling it (and counting it) if its state is not finite."""
+        p = self.pool
+        if not (ti.math.isinf(x).any() or ti.math.isnan(x).any() or ti.math.isinf(v).any()
+                or ti.math.isnan(v).any()):
+            p.position[i] = x
+            p.velocity[i] = v
+        else:
+            fate = SlotState.CULLED
+            ti.atomic_add(p.counters[Counter.NONFINITE], 1)
+        if ti.static(p.has_age):
+            p.age[i] = age
+        if ti.static(p.has_contact and motion.records_contact):
+            p.contact[i] = ti.u8(touched)
+        p.state[i] = ti.u8(fate)
+
+    @ti.func
     def _advance(self, i: ti.i32, motion: ti.template(), t0: ti.f32):
         p = self.pool
         dt = ti.static(self.dt)
@@ -79,34 +122,8 @@ class Solver:
         fate = ti.i32(SlotState.ALIVE)
         touched = 0
         for s in range(self.substeps):
-            if fate == SlotState.ALIVE:
-                if age >= 0.0:
-                    x, v = motion.step(x, v, m, t0 + s * dt, dt)
-                    for collide in ti.static(motion.colliders):
-                        x, v, hit = collide(x, v)
-                        touched |= hit
-                    if ti.static(motion.die_on_contact):
-                        if touched:
-                            fate = SlotState.TOUCHED
-                    if ti.static(self.has_bounds):
-                        if self.outside(x):
-                            fate = SlotState.CULLED
-                if ti.static(p.has_age):
-                    age += dt
-                    if fate == SlotState.ALIVE and age >= life:
-                        fate = SlotState.EXPIRED
-        if not (ti.math.isinf(x).any() or ti.math.isnan(x).any() or ti.math.isinf(v).any()
-                or ti.math.isnan(v).any()):
-            p.position[i] = x
-            p.velocity[i] = v
-        else:
-            fate = SlotState.CULLED
-            ti.atomic_add(p.counters[Counter.NONFINITE], 1)
-        if ti.static(p.has_age):
-            p.age[i] = age
-        if ti.static(p.has_contact and motion.records_contact):
-            p.contact[i] = ti.u8(touched)
-        p.state[i] = ti.u8(fate)
+            x, v, age, fate, touched = self.substep_particle(motion, x, v, m, t0 + s * dt, age, life, fate, touched)
+        self.store_particle(i, motion, x, v, age, fate, touched)
 
     def advance(self, t0: float) -> None:
         """One frame from time ``t0`` [s]: ``substeps`` × (forces, integrate, collide, age)."""

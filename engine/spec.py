@@ -19,15 +19,16 @@ from dataclasses import dataclass, field
 from . import checks
 from .collide import COLLIDERS, KillBox
 from .distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
+from .emit.orbit import OrbitingDisk
 from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
-from .forces import FORCE_FIELDS, Air, Drag, Gravity
+from .forces import FORCE_FIELDS, Air, Drag, Gravitation, Gravity
 from .pool import CATALOG
 from .render.camera import Camera
 from .render.looks import NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
 from .springs.network import SpringNetwork
 
-SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface)
+SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface, OrbitingDisk)
 RESERVED_ATTRIBUTES = set(CATALOG) | {"state", "free_stack"}
 
 #: Largest count the kernels index with 32-bit integers (capacity, burst and spawn counts).
@@ -243,7 +244,10 @@ class Scene:
             1 / (fps · substeps) [s].
         duration: default length [s]; ``ember render`` renders
             ``round(duration · fps)`` frames unless told otherwise.
-        forces: force fields acting on every particle and node (:class:`Attractor`).
+        forces: force fields acting on every particle and node (:class:`Attractor`,
+            :class:`Vortex`, :class:`CurlNoise`, ...).
+        gravitation: mutual attraction of the particles of some kinds
+            (:class:`Gravitation`), ``None`` for none.
         networks: spring networks (cloth, ropes, soft solids); their nodes are
             particles of their kind, placed at the start and never released.
         bounds: particles leaving this box die.
@@ -265,6 +269,7 @@ class Scene:
     air: Air = field(default_factory=Air)
     colliders: tuple = ()
     forces: tuple = ()
+    gravitation: Gravitation | None = None
     networks: tuple = ()
     bounds: KillBox | None = None
     fps: float = 30.0
@@ -310,6 +315,7 @@ class Scene:
         for force in self.forces:
             if not isinstance(force, FORCE_FIELDS):
                 raise EmberError(f"forces must be one of {', '.join(f.__name__ for f in FORCE_FIELDS)}, got {force!r}")
+        self._check_gravitation()
         for prop in self.props:
             if not isinstance(prop, Ball):
                 raise EmberError(f"props must hold Ball values, got {prop!r}")
@@ -339,6 +345,16 @@ class Scene:
         nodes = sum(n.node_count for n in self.networks)
         if nodes > self.capacity:
             raise EmberError(f"the networks have {nodes} nodes but capacity is {self.capacity}")
+
+    def _check_gravitation(self) -> None:
+        if self.gravitation is None:
+            return
+        if not isinstance(self.gravitation, Gravitation):
+            raise EmberError(f"gravitation must be a Gravitation, got {self.gravitation!r}")
+        for name in self.gravitation.kinds:
+            self._check_kind("gravitation", name)
+            if name in self.network_kinds:
+                raise EmberError(f"particle kind {name!r} belongs to a spring network and cannot gravitate")
 
     @property
     def network_kinds(self) -> set[str]:

@@ -57,3 +57,20 @@ class Attractor:
             return j
 
         return AccelerationTerm(self.name, accelerate, jacobian_x)
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Repeller(Attractor):
+    """Pushes every particle away from ``center`` [m]: an :class:`Attractor` with the sign
+    turned, so ``strength`` = G·M [m³/s²] is positive here too.
+
+    ``Repeller(center, strength=s)`` is ``Attractor(center, strength=-s)``; give it a
+    ``softening`` [m] so particles that start at the centre get a finite push.
+    """
+
+    name: str = "repeller"
+
+    def term(self) -> AccelerationTerm:
+        mirrored = Attractor(self.center, -self.strength, self.softening, self.name)
+        return mirrored.term()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from .. import checks
+from ..errors import EmberError
 from .terms import DragTerm
 
 vec3 = ti.math.vec3
@@ -36,6 +37,10 @@ class Air:
             travelling sine waves along the wind, plus a smaller lift.
         gust_period: seconds between gust peaks.
         gust_length: metres between gust fronts.
+        flows: air-velocity fields added to the wind, each with
+            ``field_func() -> field(x, t) -> vec3`` [m/s] (:class:`Vortex`,
+            :class:`CurlNoise`): particles with :class:`Drag` and cloth
+            triangles feel the local air velocity.
     """
 
     density: float = 1.2
@@ -43,6 +48,7 @@ class Air:
     gust: float = 0.0
     gust_period: float = 2.0
     gust_length: float = 6.0
+    flows: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "density", checks.non_negative("air.density", self.density))
@@ -50,10 +56,15 @@ class Air:
         object.__setattr__(self, "gust", checks.non_negative("air.gust", self.gust))
         object.__setattr__(self, "gust_period", checks.positive("air.gust_period", self.gust_period))
         object.__setattr__(self, "gust_length", checks.positive("air.gust_length", self.gust_length))
+        object.__setattr__(self, "flows", tuple(self.flows))
+        for flow in self.flows:
+            if not callable(getattr(flow, "field_func", None)):
+                raise EmberError(f"air.flows must hold flow fields such as Vortex or CurlNoise, got {flow!r}")
 
     @property
     def steady(self) -> bool:
-        return self.gust == 0.0
+        """Uniform and constant: no gusts and no flow fields."""
+        return self.gust == 0.0 and not self.flows
 
     def wind_func(self):
         """``wind_at(x, t) -> vec3`` [m/s]: the air velocity at position x [m], time t [s]."""
@@ -61,6 +72,7 @@ class Air:
         speed = math.sqrt(sum(w * w for w in wind))
         along = tuple(w / speed for w in wind) if speed > 0 else (1.0, 0.0, 0.0)
         omega, wavenumber = 2.0 * math.pi / self.gust_period, 2.0 * math.pi / self.gust_length
+        flows = [f.field_func() for f in self.flows]
 
         @ti.func
         def wind_at(x: vec3, t: ti.f32) -> vec3:
@@ -70,6 +82,8 @@ class Air:
                 pulse = 0.6 * ti.sin(omega * t - s) + 0.4 * ti.sin(2.17 * omega * t - 1.61 * s + 1.3)
                 lift = ti.sin(1.37 * omega * t - 0.7 * s + x.z * wavenumber + 0.4)
                 w = w * (1.0 + gust * pulse) + vec3(0.0, 0.3 * gust * speed * lift, 0.0)
+            for flow in ti.static(flows):
+                w += flow(x, t)
             return w
         return wind_at
 

@@ -1,6 +1,10 @@
 """The offscreen rasterizer: camera, looks, sprite splatting, tone mapping, image files."""
 
-from .camera import Camera
+from .bloom import Bloom
+from .camera import Camera, CameraPath, Orbit
+from .curves import Curve, Gradient
 from .looks import Dot, Hidden, Sprite
+from .textures import Flipbook, Texture
 
-__all__ = ["Camera", "Dot", "Hidden", "Sprite"]
+__all__ = ["Bloom", "Camera", "CameraPath", "Curve", "Dot", "Flipbook", "Gradient", "Hidden", "Orbit", "Sprite",
+           "Texture"]

@@ -5,7 +5,8 @@ radiance) with integer atomics: addition of integers is associative, so the
 frame is bit-identical whatever order threads add in (float atomics are not;
 ``shared/NOTES.md``). The resolve adds the background, applies exposure and a
 filmic tone curve, encodes sRGB with a tiny deterministic dither against
-banding, and clears the accumulator, all in one launch.
+banding, and clears the accumulator, in one launch (plus bloom's, where a
+scene glows).
 """
 
 
@@ -46,22 +47,47 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
 
 @ti.data_oriented
 class Framebuffer:
-    """``height`` × ``width`` pixels; row 0 is the top of the image."""
+    """``height`` × ``width`` pixels; row 0 is the top of the image.
 
-    def __init__(self, width: int, height: int, geometry: bool = False):
+    Layers, each allocated only when the scene draws into it: ``accum``
+    (additive light, fixed point), ``geometry_color``/``geometry_coverage``
+    (opaque geometry, premultiplied by coverage), ``over`` (translucent
+    sprites: premultiplied colour and the transmittance left, RGBA float).
+    Drawn back to front they make ``over + T · (accum + geometry + background
+    · (1 − coverage))``.
+    """
+
+    def __init__(self, width: int, height: int, geometry: bool = False, over: bool = False):
         self.width = width
         self.height = height
         self.has_geometry = geometry
+        self.has_over = over
+        self.bloom = None
+        self.has_bloom = False
         self.accum = fields.vector(3, ti.i32, shape=(height, width))
         if geometry:
             # The opaque layer (:mod:`engine.render.geometry`): colour premultiplied
             # by coverage, and the share of each pixel it covers.
             self.geometry_color = fields.vector(3, ti.f32, shape=(height, width))
             self.geometry_coverage = fields.scalar(ti.f32, shape=(height, width))
+        if over:
+            self.over = fields.vector(4, ti.f32, shape=(height, width))
+            fields.fill(self.over, np.broadcast_to(np.float32([0, 0, 0, 1]), (height, width, 4)).copy())
         self.image = fields.vector(3, ti.u8, shape=(height, width))
+        self.alpha = fields.scalar(ti.u8, shape=(height, width))
         self.srgb_table = fields.scalar(ti.f32, SRGB_TABLE_SIZE + 1)
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
         fields.fill(self.srgb_table, (255.0 * srgb_encode(grid)).astype(np.float32))
+
+    @staticmethod
+    def bytes_per_pixel(geometry: bool, over: bool) -> int:
+        """Device bytes a pixel costs with the given layers."""
+        return 12 + 3 + 1 + (16 if geometry else 0) + (16 if over else 0)
+
+    def attach_bloom(self, bloom) -> None:
+        """Add ``bloom`` (a :class:`engine.render.bloom.BloomStage`) to the resolve."""
+        self.bloom = bloom
+        self.has_bloom = True
 
     @ti.kernel
     def clear(self):
@@ -78,6 +104,26 @@ class Framebuffer:
                     ti.atomic_add(self.accum[y, x][c], units[c])
 
     @ti.func
+    def _layers(self, y: ti.i32, x: ti.i32):
+        """Light in front of the background (linear) and the share of the background still seen."""
+        light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
+        through = 1.0
+        if ti.static(self.has_geometry):
+            light += self.geometry_color[y, x]
+            through = 1.0 - self.geometry_coverage[y, x]
+        if ti.static(self.has_over):
+            held = self.over[y, x]
+            light = held.xyz + held.w * light
+            through *= held.w
+        return light, through
+
+    @ti.func
+    def radiance(self, y: ti.i32, x: ti.i32) -> vec3:
+        """Linear light of pixel (y, x) without the background (what may glow)."""
+        light, _through = self._layers(y, x)
+        return light
+
+    @ti.func
     def _encode(self, c: vec3) -> vec3:
         """Linear [0, 1] to 8-bit sRGB levels [0, 255] through the table."""
         u = c * SRGB_TABLE_SIZE
@@ -88,24 +134,49 @@ class Framebuffer:
             out[k] = self.srgb_table[i] * (1.0 - f) + self.srgb_table[i + 1] * f
         return out
 
+    def resolve(self, bottom, top, exposure: float, transparent: bool = False) -> None:
+        """Tone-map every layer over a vertical background gradient (``bottom`` to ``top``), then clear.
+
+        With ``transparent`` the background is left out and ``alpha`` holds
+        each pixel's opacity; ``image`` then holds straight (unpremultiplied) colour.
+        """
+        if self.has_bloom:
+            self.bloom.run(exposure)
+        self._resolve(bottom, top, exposure, int(transparent))
+
     @ti.kernel
-    def resolve(self, bottom: vec3, top: vec3, exposure: ti.f32):
-        """Tone-map the light (and the opaque layer) over a vertical background gradient, then clear."""
+    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32):
         for y, x in self.accum:
-            t = 1.0 - (ti.f32(y) + 0.5) / self.height
-            background = bottom + (top - bottom) * t
-            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
-            if ti.static(self.has_geometry):
-                cover = self.geometry_coverage[y, x]
-                light += self.geometry_color[y, x] + background * (1.0 - cover)
+            light, through = self._layers(y, x)
+            glow = vec3(0.0)
+            if ti.static(self.has_bloom):
+                glow = self.bloom.glow(y, x)
+            levels = vec3(0.0)
+            alpha = 1.0
+            if transparent:
+                # Light over nothing: the tone-mapped colour is premultiplied by
+                # an opacity at least the layers' coverage and at least its
+                # brightest channel (so additive glows composite as light).
+                shown = aces_filmic(light * exposure + glow)
+                alpha = ti.min(ti.max(1.0 - through, shown.max()), 1.0)
+                if alpha > 0.0:
+                    levels = self._encode(ti.min(shown / alpha, 1.0))
             else:
-                light += background
-            levels = self._encode(aces_filmic(light * exposure))
+                t = 1.0 - (ti.f32(y) + 0.5) / self.height
+                background = bottom + (top - bottom) * t
+                levels = self._encode(aces_filmic((light + background * through) * exposure + glow))
             # Dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding.
             noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
             self.image[y, x] = ti.cast(ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0), ti.u8)
+            if transparent:
+                self.alpha[y, x] = ti.cast(ti.math.clamp(alpha * 255.0 + 0.5, 0.0, 255.0), ti.u8)
             self.accum[y, x] = ti.Vector([0, 0, 0])
+            if ti.static(self.has_over):
+                self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
 
-    def to_numpy(self) -> np.ndarray:
-        """(height, width, 3) uint8 sRGB."""
-        return self.image.to_numpy()
+    def to_numpy(self, transparent: bool = False) -> np.ndarray:
+        """(height, width, 3) uint8 sRGB, or (height, width, 4) with straight alpha."""
+        rgb = self.image.to_numpy()
+        if not transparent:
+            return rgb
+        return np.dstack([rgb, self.alpha.to_numpy()])

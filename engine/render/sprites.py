@@ -14,13 +14,12 @@ The renderer reads particle fields and never writes them.
 
 
 import math
-from dataclasses import dataclass
 
 import taichi as ti
 
 from ..pool import ParticlePool, SlotState
+from .appearance import Appearance, KindLook
 from .framebuffer import Framebuffer
-from .looks import Dot, Hidden, Sprite, Streak
 
 vec3 = ti.math.vec3
 vec2 = ti.math.vec2
@@ -35,74 +34,61 @@ MAX_STREAK_PIXELS = 65536
 NORMALISE_BELOW = 4.0
 
 
-@dataclass
-class KindLook:
-    """What the renderer needs of one particle kind."""
-
-    look: object
-    color: tuple | None  # constant colour, or None to read the attribute
-    size: float | None  # constant radius [m], or None to read the attribute
-
-    def __post_init__(self):
-        # Compile-time flags for the draw kernel.
-        self.visible = not isinstance(self.look, Hidden)
-        self.is_sprite = isinstance(self.look, Sprite)
-        self.is_dot = isinstance(self.look, Dot)
-        self.is_streak = isinstance(self.look, Streak)
-        self.has_constant_color = self.color is not None
-        self.has_constant_size = self.size is not None
-
-
 @ti.data_oriented
 class SpriteRenderer:
-    """Draws every visible kind of a pool into a :class:`Framebuffer`."""
+    """Draws every visible additive kind of a pool into a :class:`Framebuffer`.
 
-    def __init__(self, pool: ParticlePool, looks: list[KindLook], framebuffer: Framebuffer, geometry=None):
+    Kinds whose sprites blend ``over`` are left to
+    :class:`engine.render.translucent.TranslucentRenderer`.
+    """
+
+    def __init__(self, pool: ParticlePool, appearance: Appearance, framebuffer: Framebuffer, geometry=None):
         self.pool = pool
-        self.looks = looks
+        self.appearance = appearance
+        self.looks: list[KindLook] = appearance.looks
         self.framebuffer = framebuffer
         # Opaque geometry to depth-test against (a GeometryRenderer), or None.
         self.geometry = geometry
         self.has_geometry = geometry is not None
+        self.active = any(k.additive for k in self.looks)
 
     def stage_names(self) -> list[str]:
-        names = sorted({k.look.name for k in self.looks if k.visible})
+        names = sorted({k.look.name for k in self.looks if k.additive})
         return [f"render: {n}s (additive)" for n in names]
 
     @ti.func
-    def _life_fraction(self, i: ti.i32) -> ti.f32:
-        a = 0.0
-        if ti.static(self.pool.has_age):
-            a = ti.math.clamp(self.pool.age[i] / ti.max(self.pool.lifespan[i], 1e-6), 0.0, 1.0)
-        return a
+    def _visible(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+        """Share of pixel (y, x) not hidden by nearer opaque geometry.
 
-    @ti.func
-    def _light(self, i: ti.i32, kind: ti.template(), a: ti.f32) -> vec3:
-        """The particle's emitted colour after fade and flash."""
-        color = vec3(0.0)
-        if ti.static(kind.has_constant_color):
-            color = vec3(kind.color)
-        else:
-            color = self.pool.color[i]
-        brightness = kind.look.intensity
-        if ti.static(kind.look.fade > 0.0):
-            brightness *= ti.pow(1.0 - a, kind.look.fade)
-        if ti.static(kind.look.flash > 0.0):
-            hot = ti.max(0.0, 1.0 - a / kind.look.flash)
-            color = color + (vec3(ti.max(color.max(), 1.0)) - color) * hot * hot
-        return color * brightness
-
-    @ti.func
-    def _add(self, y: ti.i32, x: ti.i32, depth: ti.f32, light: vec3):
-        """Add light at a pixel, hidden where opaque geometry is nearer than ``depth``."""
-        fb = self.framebuffer
+        With a soft distance ``soft`` [m] the sprite fades out linearly over
+        that depth in front of the geometry (soft particles, Lorach 2007,
+        NVIDIA "Soft Particles"), instead of cutting into it.
+        """
+        seen = 1.0
         if ti.static(self.has_geometry):
-            if 0 <= x < fb.width and 0 <= y < fb.height:
-                light *= self.geometry.visible_fraction(y, x, depth)
-        fb.add(y, x, light)
+            if 0 <= x < self.framebuffer.width and 0 <= y < self.framebuffer.height:
+                if ti.static(soft > 0.0):
+                    g = self.geometry
+                    s = ti.static(g.ss)
+                    total = 0.0
+                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                        behind = g.sample_depth[y * s + sy, x * s + sx] - depth
+                        total += ti.math.clamp(behind / soft, 0.0, 1.0)
+                    seen = total / (s * s)
+                else:
+                    seen = self.geometry.visible_fraction(y, x, depth)
+        return seen
 
     @ti.func
-    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, radius: ti.f32, light: vec3):
+    def _add(self, y: ti.i32, x: ti.i32, depth: ti.f32, light: vec3, soft: ti.template()):
+        """Add light at a pixel, hidden where opaque geometry is nearer than ``depth``."""
+        if ti.static(self.has_geometry):
+            light *= self._visible(y, x, depth, soft)
+        self.framebuffer.add(y, x, light)
+
+    @ti.func
+    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, radius: ti.f32, light: vec3,
+                      kind: ti.template()):
         fb = self.framebuffer
         r = ti.max(radius, 1.0)
         light *= (radius / r) ** 2
@@ -129,7 +115,32 @@ class SpriteRenderer:
                 dy = ti.f32(py) + 0.5 - cy
                 q = 1.0 - (dx * dx + dy * dy) * inv_r2
                 if q > 0.0:
-                    self._add(py, px, depth, light * (q * q))
+                    self._add(py, px, depth, light * (q * q), kind.soft)
+
+    @ti.func
+    def _splat_image(self, i: ti.i32, kind: ti.template(), a: ti.f32, cx: ti.f32, cy: ti.f32, depth: ti.f32,
+                     radius: ti.f32, light: vec3):
+        """A textured, rotated sprite: light times the image's premultiplied colour."""
+        fb = self.framebuffer
+        look = self.appearance
+        r = ti.max(radius, 1.0)
+        light *= (radius / r) ** 2
+        r = ti.min(r, MAX_RADIUS)
+        theta = look.angle(i)
+        c, s = ti.cos(theta), ti.sin(theta)
+        first, second, w = look.frame(i, kind, a)
+        reach = r * 1.4143  # the rotated square's half-diagonal
+        x0 = ti.max(ti.i32(ti.floor(cx - reach)), 0)
+        x1 = ti.min(ti.i32(ti.ceil(cx + reach)), fb.width - 1)
+        y0 = ti.max(ti.i32(ti.floor(cy - reach)), 0)
+        y1 = ti.min(ti.i32(ti.ceil(cy + reach)), fb.height - 1)
+        inv_r = 1.0 / r
+        for py in range(y0, y1 + 1):
+            for px in range(x0, x1 + 1):
+                offset = vec2(ti.f32(px) + 0.5 - cx, cy - ti.f32(py) - 0.5) * inv_r
+                texel = look.coverage(kind, offset, c, s, first, second, w)
+                if texel.w > 0.0 or texel.xyz.max() > 0.0:
+                    self._add(py, px, depth, light * texel.xyz, kind.soft)
 
     @ti.func
     def _splat_streak(self, a: vec2, b: vec2, depth: ti.f32, half_width: ti.f32, light: vec3):
@@ -152,7 +163,7 @@ class SpriteRenderer:
                     distance = (q - (a + axis * t)).norm()
                     coverage = ti.math.clamp(w + 0.5 - distance, 0.0, 1.0)  # 1 px anti-aliased edge
                     if coverage > 0.0:
-                        self._add(py, px, depth, light * coverage)
+                        self._add(py, px, depth, light * coverage, 0.0)
 
     @ti.func
     def _splat_dot(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, light: vec3):
@@ -162,16 +173,21 @@ class SpriteRenderer:
         y0 = ti.i32(ti.floor(gy))
         fx = gx - x0
         fy = gy - y0
-        self._add(y0, x0, depth, light * ((1 - fx) * (1 - fy)))
-        self._add(y0, x0 + 1, depth, light * (fx * (1 - fy)))
-        self._add(y0 + 1, x0, depth, light * ((1 - fx) * fy))
-        self._add(y0 + 1, x0 + 1, depth, light * (fx * fy))
+        self._add(y0, x0, depth, light * ((1 - fx) * (1 - fy)), 0.0)
+        self._add(y0, x0 + 1, depth, light * (fx * (1 - fy)), 0.0)
+        self._add(y0 + 1, x0, depth, light * ((1 - fx) * fy), 0.0)
+        self._add(y0 + 1, x0 + 1, depth, light * (fx * fy), 0.0)
+
+    def draw(self, eye, right, up, forward, focal) -> None:
+        if self.active:
+            self._draw(eye, right, up, forward, focal)
 
     @ti.kernel
-    def draw(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+    def _draw(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
         """Accumulate every living, born, visible particle; ``focal`` in pixels."""
         p = self.pool
         fb = self.framebuffer
+        look = self.appearance
         for i in range(p.capacity):
             if p.state[i] == SlotState.ALIVE:
                 born = True
@@ -186,28 +202,23 @@ class SpriteRenderer:
                     if ti.static(p.has_kind):
                         k = ti.i32(p.kind[i])
                     for kk, kind in ti.static(enumerate(self.looks)):
-                        if ti.static(kind.visible):
+                        if ti.static(kind.additive):
                             if k == kk:
-                                a = self._life_fraction(i)
-                                light = self._light(i, kind, a)
+                                a = look.life_fraction(i)
+                                color, opacity = look.light(i, kind, a)
+                                light = color * opacity
                                 if ti.static(kind.is_sprite):
-                                    size = 0.0
-                                    if ti.static(kind.has_constant_size):
-                                        size = kind.size
+                                    radius = look.radius(i, kind, a) * focal / z
+                                    if ti.static(kind.textured):
+                                        self._splat_image(i, kind, a, cx, cy, z, radius, light)
                                     else:
-                                        size = p.size[i]
-                                    size *= 1.0 - kind.look.shrink * a
-                                    self._splat_sprite(cx, cy, z, size * focal / z, light)
+                                        self._splat_sprite(cx, cy, z, radius, light, kind)
                                 elif ti.static(kind.is_dot):
                                     self._splat_dot(cx, cy, z, light)
                                 elif ti.static(kind.is_streak):
-                                    size = 0.0
-                                    if ti.static(kind.has_constant_size):
-                                        size = kind.size
-                                    else:
-                                        size = p.size[i]
                                     start = p.previous_position[i] - eye
                                     z0 = ti.max(start.dot(forward), NEAR)
                                     tail = vec2(0.5 * fb.width + focal * start.dot(right) / z0,
                                                 0.5 * fb.height - focal * start.dot(up) / z0)
-                                    self._splat_streak(tail, vec2(cx, cy), z, size * focal / z, light)
+                                    width = look.radius(i, kind, a) * focal / z
+                                    self._splat_streak(tail, vec2(cx, cy), z, width, light)

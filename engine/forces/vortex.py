@@ -1,0 +1,112 @@
+"""A vortex about an axis: the Lamb–Oseen profile, with optional inflow and updraft.
+
+The tangential value at distance r from the axis is the Lamb–Oseen vortex
+(Lamb, "Hydrodynamics", 1932, §334a; Oseen 1912), written with its peak
+value V at radius R:
+
+    u_θ(r) = V (1 + 1/(2α)) (R / r) (1 − exp(−α r² / R²)),   α = 1.25643
+
+(α solves 1 + 2α = exp(α), which puts the maximum at r = R). Inside R it
+turns like a solid body, outside it falls off as 1/r, like a free vortex.
+For a tornado the field may also pull toward the axis (``inflow``: the same
+profile, pointing inward) and lift along it (``updraft``: V_z exp(−r²/R²)).
+
+The field is a velocity [m/s] when given to :class:`engine.Air` as a flow
+(particles with drag and cloth feel it as air), and an acceleration [m/s²]
+when listed in ``Scene.forces``. Its position Jacobian is taken as zero
+(fields are explicit in every integrator).
+"""
+
+import math
+from dataclasses import dataclass
+
+import taichi as ti
+
+from .. import checks
+from ..errors import EmberError
+from .terms import AccelerationTerm
+
+vec3 = ti.math.vec3
+
+#: Lamb–Oseen constant: the root of 1 + 2α = e^α, for which u_θ peaks at r = R.
+LAMB_OSEEN_ALPHA = 1.25643
+
+
+def lamb_oseen(r: float, peak: float, radius: float) -> float:
+    """u_θ(r) in Python (for tests and documentation), same units as ``peak``."""
+    if r == 0.0:
+        return 0.0
+    a = LAMB_OSEEN_ALPHA
+    return peak * (1.0 + 1.0 / (2.0 * a)) * (radius / r) * (1.0 - math.exp(-a * r * r / (radius * radius)))
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Vortex:
+    """Swirl about the line through ``center`` along ``axis`` (right-handed for ``strength`` > 0).
+
+    Attributes:
+        center: a point on the axis [m].
+        axis: the axis direction (normalised).
+        strength: peak tangential value V, reached at r = ``radius`` [m/s as air, m/s² as a force].
+        radius: R [m], the core radius where the swirl peaks.
+        inflow: peak value toward the axis, same profile (a tornado's inflow).
+        updraft: value along the axis on it, falling off as exp(−r²/R²).
+        name: shown in the stage list.
+    """
+
+    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    strength: float = 1.0
+    radius: float = 1.0
+    inflow: float = 0.0
+    updraft: float = 0.0
+    name: str = "vortex"
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", checks.vec3("vortex.center", self.center))
+        axis = checks.vec3("vortex.axis", self.axis)
+        length = math.sqrt(sum(a * a for a in axis))
+        if length == 0.0:
+            raise EmberError("vortex.axis must not be zero")
+        object.__setattr__(self, "axis", tuple(a / length for a in axis))
+        checks.finite("vortex.strength", self.strength)
+        checks.positive("vortex.radius", self.radius)
+        checks.finite("vortex.inflow", self.inflow)
+        checks.finite("vortex.updraft", self.updraft)
+
+    def field_func(self):
+        """``field(x, t) -> vec3``: the vortex's value at position x [m], time t [s]."""
+        centre, axis, radius = self.center, self.axis, self.radius
+        a = LAMB_OSEEN_ALPHA
+        swirl = self.strength * (1.0 + 1.0 / (2.0 * a)) * radius
+        inflow = self.inflow * (1.0 + 1.0 / (2.0 * a)) * radius
+        updraft, inv_r2 = self.updraft, 1.0 / (radius * radius)
+        has_inflow, has_updraft = self.inflow != 0.0, self.updraft != 0.0
+
+        @ti.func
+        def field(x: vec3, t: ti.f32) -> vec3:
+            n = vec3(axis)
+            d = x - vec3(centre)
+            radial = d - d.dot(n) * n  # from the axis to x
+            r2 = radial.dot(radial)
+            u = vec3(0.0)
+            if r2 > 0.0:
+                # (1 − e^{−α r²/R²}) / r²: u_θ / r, times n × radial (length r).
+                shape = (1.0 - ti.exp(-a * r2 * inv_r2)) / r2
+                u = swirl * shape * n.cross(radial)
+                if ti.static(has_inflow):
+                    u -= inflow * shape * radial
+            if ti.static(has_updraft):
+                u += updraft * ti.exp(-r2 * inv_r2) * n
+            return u
+        return field
+
+    def term(self) -> AccelerationTerm:
+        """The vortex as a force field: acceleration = the field's value [m/s²]."""
+        field = self.field_func()
+
+        @ti.func
+        def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+            return field(x, t)
+        return AccelerationTerm(self.name, accelerate)

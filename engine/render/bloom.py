@@ -1,0 +1,170 @@
+"""Bloom: light brighter than a threshold spills into a soft glow around it.
+
+A camera lens and the eye scatter a little of very bright light into its
+surroundings; effects tools imitate it so that fire, sparks and flares read
+as hot. The glow is the image's light above ``threshold`` (hue kept: the
+pixel scaled by max(ℓ − threshold, 0) / ℓ, ℓ its largest channel), blurred
+by two Gaussians, a tight one and one three times wider (Kawase 2003 and
+Jimenez 2014, "Next generation post processing in Call of Duty", sum blurs
+of several widths so the glow has a bright core and a long tail), and added
+back before tone mapping with weight ``strength``.
+
+Cost is kept small by working at reduced resolution: the tight blur at a
+quarter of the image's size, the wide one at a sixteenth, each separable
+(a horizontal and a vertical pass). Four launches a frame, all gathers:
+deterministic.
+"""
+
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from .. import checks, fields
+from ..errors import EmberError
+
+vec3 = ti.math.vec3
+
+#: Downsampling factor of the tight level (and again of the wide one).
+STEP = 4
+#: Share of the glow in the tight level; the wide level has the rest.
+TIGHT_SHARE = 0.6
+#: The wide Gaussian's width relative to the tight one.
+WIDE_RATIO = 3.0
+#: Taps of a blur reach this many standard deviations.
+REACH = 3.0
+#: Longest one-sided blur [taps], bounding a blur's cost.
+MAX_TAPS = 48
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Bloom:
+    """A glow around light brighter than ``threshold`` (linear, after exposure).
+
+    Attributes:
+        threshold: light below this does not glow (1 is white before tone mapping).
+        strength: how much of the light above it is added back as glow.
+        radius: standard deviation of the tight glow as a fraction of the
+            image height (the wide glow is three times that).
+    """
+
+    threshold: float = 1.0
+    strength: float = 0.6
+    radius: float = 0.01
+
+    def __post_init__(self):
+        checks.non_negative("bloom.threshold", self.threshold)
+        checks.non_negative("bloom.strength", self.strength)
+        checks.positive("bloom.radius", self.radius)
+        if self.radius > 0.2:
+            raise EmberError(f"bloom.radius must be at most 0.2 of the image height, got {self.radius:g}")
+
+
+def _weights(sigma: float) -> np.ndarray:
+    """Normalised one-sided Gaussian weights w[0..taps] (w[0] the centre)."""
+    taps = int(min(max(math.ceil(REACH * sigma), 1), MAX_TAPS))
+    k = np.arange(taps + 1, dtype=np.float64)
+    w = np.exp(-0.5 * (k / max(sigma, 1e-6)) ** 2)
+    return (w / (w[0] + 2.0 * w[1:].sum())).astype(np.float32)
+
+
+@ti.data_oriented
+class BloomStage:
+    """The two blurred levels of one framebuffer's bright light."""
+
+    def __init__(self, bloom: Bloom, framebuffer):
+        self.spec = bloom
+        self.framebuffer = framebuffer
+        h, w = framebuffer.height, framebuffer.width
+        self.tight_shape = (-(-h // STEP), -(-w // STEP))
+        self.wide_shape = (-(-self.tight_shape[0] // STEP), -(-self.tight_shape[1] // STEP))
+        sigma_tight = bloom.radius * h / STEP
+        weights = [_weights(sigma_tight), _weights(WIDE_RATIO * sigma_tight / STEP)]
+        self.tight_taps, self.wide_taps = len(weights[0]) - 1, len(weights[1]) - 1
+        self.tight, self.tight_blur = (fields.vector(3, ti.f32, shape=self.tight_shape) for _ in range(2))
+        self.wide, self.wide_blur = (fields.vector(3, ti.f32, shape=self.wide_shape) for _ in range(2))
+        self.tight_weights = fields.scalar(ti.f32, len(weights[0]))
+        self.wide_weights = fields.scalar(ti.f32, len(weights[1]))
+        fields.fill(self.tight_weights, weights[0])
+        fields.fill(self.wide_weights, weights[1])
+        self.threshold, self.strength = float(bloom.threshold), float(bloom.strength)
+
+    @property
+    def bytes(self) -> int:
+        return 24 * (self.tight_shape[0] * self.tight_shape[1] + self.wide_shape[0] * self.wide_shape[1])
+
+    def stage_names(self) -> list[str]:
+        return [f"render: bloom above {self.threshold:g}, two blurs at 1/{STEP} and 1/{STEP * STEP} size"]
+
+    def run(self, exposure: float) -> None:
+        self._bright(exposure)
+        self._blur_rows()
+        self._blur_columns()
+
+    @ti.kernel
+    def _bright(self, exposure: ti.f32):
+        fb = self.framebuffer
+        for y, x in self.tight:
+            total = vec3(0.0)
+            for dy, dx in ti.ndrange(STEP, STEP):
+                py, px = ti.min(y * STEP + dy, fb.height - 1), ti.min(x * STEP + dx, fb.width - 1)
+                light = fb.radiance(py, px) * exposure
+                peak = light.max()
+                if peak > self.threshold:
+                    total += light * ((peak - self.threshold) / peak)
+            self.tight[y, x] = total / (STEP * STEP)
+        for y, x in self.wide:  # Taichi orders top-level loops: tight is complete here
+            total = vec3(0.0)
+            for dy, dx in ti.ndrange(STEP, STEP):
+                total += self.tight[ti.min(y * STEP + dy, self.tight_shape[0] - 1),
+                                    ti.min(x * STEP + dx, self.tight_shape[1] - 1)]
+            self.wide[y, x] = total / (STEP * STEP)
+
+    @ti.func
+    def _blur(self, source: ti.template(), weights: ti.template(), taps: ti.template(), y: ti.i32, x: ti.i32,
+              dy: ti.template(), dx: ti.template()) -> vec3:
+        h, w = source.shape
+        total = source[y, x] * weights[0]
+        for k in range(1, taps + 1):
+            ya, xa = ti.min(y + k * dy, h - 1), ti.min(x + k * dx, w - 1)
+            yb, xb = ti.max(y - k * dy, 0), ti.max(x - k * dx, 0)
+            total += (source[ya, xa] + source[yb, xb]) * weights[k]
+        return total
+
+    @ti.kernel
+    def _blur_rows(self):
+        for y, x in self.tight:
+            self.tight_blur[y, x] = self._blur(self.tight, self.tight_weights, self.tight_taps, y, x, 0, 1)
+        for y, x in self.wide:
+            self.wide_blur[y, x] = self._blur(self.wide, self.wide_weights, self.wide_taps, y, x, 0, 1)
+
+    @ti.kernel
+    def _blur_columns(self):
+        for y, x in self.tight:
+            self.tight[y, x] = self._blur(self.tight_blur, self.tight_weights, self.tight_taps, y, x, 1, 0)
+        for y, x in self.wide:
+            self.wide[y, x] = self._blur(self.wide_blur, self.wide_weights, self.wide_taps, y, x, 1, 0)
+
+    @ti.func
+    def _bilinear(self, level: ti.template(), scale: ti.template(), y: ti.i32, x: ti.i32) -> vec3:
+        h, w = level.shape
+        gy = (ti.f32(y) + 0.5) / scale - 0.5
+        gx = (ti.f32(x) + 0.5) / scale - 0.5
+        y0 = ti.math.clamp(ti.i32(ti.floor(gy)), 0, h - 1)
+        x0 = ti.math.clamp(ti.i32(ti.floor(gx)), 0, w - 1)
+        y1, x1 = ti.min(y0 + 1, h - 1), ti.min(x0 + 1, w - 1)
+        fy = ti.math.clamp(gy - y0, 0.0, 1.0)
+        fx = ti.math.clamp(gx - x0, 0.0, 1.0)
+        top = level[y0, x0] * (1.0 - fx) + level[y0, x1] * fx
+        bottom = level[y1, x0] * (1.0 - fx) + level[y1, x1] * fx
+        return top * (1.0 - fy) + bottom * fy
+
+    @ti.func
+    def glow(self, y: ti.i32, x: ti.i32) -> vec3:
+        """Glow to add at full-size pixel (y, x), already exposed (linear)."""
+        tight = self._bilinear(self.tight, STEP, y, x)
+        wide = self._bilinear(self.wide, STEP * STEP, y, x)
+        return self.strength * (TIGHT_SHARE * tight + (1.0 - TIGHT_SHARE) * wide)

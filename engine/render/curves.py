@@ -1,0 +1,163 @@
+"""Over-life curves: a value keyed against a particle's normalised age.
+
+Artists shape a particle's colour, opacity and size over its life with a few
+keys, as in the gradient and curve editors of Unity's VFX Graph or Unreal's
+Niagara. A :class:`Curve` holds scalar keys, a :class:`Gradient` colour keys;
+both are data in effect modules. ``interpolation`` is ``"linear"`` (straight
+segments) or ``"smooth"`` (a monotone cubic through the keys: Fritsch and
+Carlson 1980, "Monotone piecewise cubic interpolation", so it never
+overshoots a key and an opacity keyed in [0, 1] stays in it).
+
+At build time a curve is baked into :data:`TABLE_SIZE` + 1 samples over age
+[0, 1]; kernels read the table with linear interpolation (the renderer's
+:class:`engine.render.looks` consumers). :meth:`Curve.evaluate` is the same
+function on the host, for tests and plots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import checks
+from ..errors import EmberError
+
+#: Samples per baked curve, minus one. 256 segments put a smooth curve within
+#: 2e-5 of its cubic (error ~ h² f''/8 with h = 1/256) and a linear one exact
+#: except within 1/256 of a key.
+TABLE_SIZE = 256
+
+INTERPOLATIONS = ("linear", "smooth")
+
+
+def _keys(owner: str, keys, dim: int) -> tuple:
+    if isinstance(keys, (int, float)):
+        keys = ((0.0, keys),)
+    try:
+        pairs = [(float(t), v) for t, v in keys]
+    except (TypeError, ValueError):
+        raise EmberError(f"{owner} keys must be (age, value) pairs, got {keys!r}") from None
+    if not pairs:
+        raise EmberError(f"{owner} needs at least one key")
+    out = []
+    for t, value in pairs:
+        checks.unit_interval(f"{owner} key age", t)
+        if dim == 1:
+            out.append((t, checks.finite(f"{owner} key value", value)))
+        else:
+            out.append((t, checks.vec3(f"{owner} key value", value)))
+    ages = [t for t, _ in out]
+    if any(b <= a for a, b in zip(ages, ages[1:])):
+        raise EmberError(f"{owner} key ages must increase strictly, got {ages}")
+    return tuple(out)
+
+
+def _monotone_slopes(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Fritsch-Carlson tangents (1980, steps 1-3) at the keys, for one channel."""
+    h = np.diff(t)
+    delta = np.diff(y) / h
+    m = np.empty_like(y)
+    m[0], m[-1] = delta[0], delta[-1]
+    m[1:-1] = 0.5 * (delta[:-1] + delta[1:])
+    for k in range(len(delta)):
+        if delta[k] == 0.0:
+            m[k] = m[k + 1] = 0.0
+        else:
+            a, b = m[k] / delta[k], m[k + 1] / delta[k]
+            if a < 0.0:
+                m[k] = 0.0
+            if b < 0.0:
+                m[k + 1] = 0.0
+            s = a * a + b * b
+            if s > 9.0:  # step 3: keep (a, b) inside the circle of radius 3
+                tau = 3.0 / np.sqrt(s)
+                m[k], m[k + 1] = tau * a * delta[k], tau * b * delta[k]
+    return m
+
+
+def _evaluate(keys: tuple, interpolation: str, age: np.ndarray) -> np.ndarray:
+    """Values at ``age`` (n,) in [0, 1]: (n,) or (n, 3); constant beyond the end keys."""
+    t = np.array([k for k, _ in keys], dtype=np.float64)
+    y = np.array([v for _, v in keys], dtype=np.float64).reshape(len(keys), -1)
+    a = np.clip(np.asarray(age, dtype=np.float64), 0.0, 1.0)
+    if len(keys) == 1:
+        out = np.repeat(y, len(a), axis=0)
+    elif interpolation == "linear":
+        out = np.stack([np.interp(a, t, y[:, c]) for c in range(y.shape[1])], axis=1)
+    else:
+        out = np.empty((len(a), y.shape[1]))
+        segment = np.clip(np.searchsorted(t, a, side="right") - 1, 0, len(t) - 2)
+        h = t[segment + 1] - t[segment]
+        s = np.clip((a - t[segment]) / h, 0.0, 1.0)
+        # Cubic Hermite basis (the standard h00, h10, h01, h11).
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        for c in range(y.shape[1]):
+            m = _monotone_slopes(t, y[:, c])
+            out[:, c] = (h00 * y[segment, c] + h10 * h * m[segment] + h01 * y[segment + 1, c]
+                         + h11 * h * m[segment + 1])
+        out = np.where((a < t[0])[:, None], y[0], out)
+        out = np.where((a > t[-1])[:, None], y[-1], out)
+    return out[:, 0] if y.shape[1] == 1 else out
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Curve:
+    """A scalar over normalised age: ``keys`` = ((age, value), ...), ages in [0, 1].
+
+    Before the first key and after the last the value holds. A single number
+    is a constant curve.
+    """
+
+    keys: tuple = ((0.0, 1.0), (1.0, 1.0))
+    interpolation: str = "smooth"
+
+    def __post_init__(self):
+        object.__setattr__(self, "keys", _keys("Curve", self.keys, 1))
+        if self.interpolation not in INTERPOLATIONS:
+            raise EmberError(f"Curve.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
+                             f"got {self.interpolation!r}")
+
+    def evaluate(self, age) -> np.ndarray:
+        """(n,) float64 values at normalised ages (n,)."""
+        return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
+
+    def table(self) -> np.ndarray:
+        """(TABLE_SIZE + 1,) float32 samples over age 0..1."""
+        return self.evaluate(np.linspace(0.0, 1.0, TABLE_SIZE + 1)).astype(np.float32)
+
+    @property
+    def lowest(self) -> float:
+        """The smallest value the curve takes (monotone cubics stay within their keys)."""
+        return min(v for _, v in self.keys)
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Gradient:
+    """A linear-RGB colour over normalised age: ``keys`` = ((age, (r, g, b)), ...).
+
+    Multiplies the particle's own colour (leave that white to take the
+    gradient's colours as they are). Values may exceed 1 (HDR).
+    """
+
+    keys: tuple = ((0.0, (1.0, 1.0, 1.0)), (1.0, (1.0, 1.0, 1.0)))
+    interpolation: str = "smooth"
+
+    def __post_init__(self):
+        object.__setattr__(self, "keys", _keys("Gradient", self.keys, 3))
+        if self.interpolation not in INTERPOLATIONS:
+            raise EmberError(f"Gradient.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
+                             f"got {self.interpolation!r}")
+        if any(min(v) < 0.0 for _, v in self.keys):
+            raise EmberError("Gradient colours must not be negative")
+
+    def evaluate(self, age) -> np.ndarray:
+        """(n, 3) float64 colours at normalised ages (n,)."""
+        return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
+
+    def table(self) -> np.ndarray:
+        """(TABLE_SIZE + 1, 3) float32 samples over age 0..1."""
+        return self.evaluate(np.linspace(0.0, 1.0, TABLE_SIZE + 1)).astype(np.float32)
