@@ -54,10 +54,14 @@ def check_output_dir(path: Path) -> None:
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ember", description="Render particle-effect presets to image sequences.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    commands.add_parser("list", help="list the presets")
+    _add_effects_option(commands.add_parser("list", help="list the presets"))
+    new = commands.add_parser("new", help="write a skeleton effect module NAME.py to start from")
+    new.add_argument("name", help="the effect's name, a Python identifier")
+    new.add_argument("--dir", default=".", help="folder to write NAME.py into (default: the current folder)")
     show = commands.add_parser("show", help="a preset's parameters, the stages it compiles and the attributes "
                                             "it allocates")
     show.add_argument("preset")
+    _add_effects_option(show)
     show.add_argument("--arch", default="cpu")
     _add_override_options(show)
     report = commands.add_parser("report", help="integrators' error against run time, and their stability")
@@ -88,6 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
                         help=f"time integrator: {', '.join(INTEGRATORS)} (default: the preset's, symplectic-euler)")
     _add_override_options(render)
+    _add_effects_option(render)
     render.add_argument("--overwrite", action="store_true",
                         help="replace the frames (and checkpoint) an earlier render left in the output folder")
     render.add_argument("--checkpoint-every", type=int, metavar="K",
@@ -107,6 +112,20 @@ def _parser() -> argparse.ArgumentParser:
                          help=f"time integrator: {', '.join(INTEGRATORS)}")
     _add_override_options(preview)
     return parser
+
+
+def _add_effects_option(parser) -> None:
+    parser.add_argument("--effects", action="append", metavar="DIR", default=[],
+                        help="also find effects in DIR (repeatable; searched before $EMBER_EFFECTS_PATH)")
+
+
+def _new(args) -> int:
+    from .skeleton import write_skeleton
+
+    path = write_skeleton(args.name, args.dir)
+    print(f"wrote {path}; render it with `ember render {path}`, or by name with "
+          f"`ember render {args.name} --effects {path.parent}`")
+    return 0
 
 
 def _add_override_options(parser) -> None:
@@ -187,8 +206,12 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ember`` console script; returns the exit code."""
     try:
         args = _parser().parse_args(argv)
+        if getattr(args, "effects", None):
+            from .discovery import use_search_dirs
+
+            use_search_dirs(args.effects)
         handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report,
-                   "preview": _preview}[args.command]
+                   "preview": _preview, "new": _new}[args.command]
         return handler(args)
     except EmberError as error:
         if getattr(error, "details", ""):
