@@ -60,19 +60,19 @@ def _monotone_slopes(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     m = np.empty_like(y)
     m[0], m[-1] = delta[0], delta[-1]
     m[1:-1] = 0.5 * (delta[:-1] + delta[1:])
+    # Step 2: flat at a key where the data turns (or is flat on either side).
+    for k in range(1, len(y) - 1):
+        if delta[k - 1] * delta[k] <= 0.0:
+            m[k] = 0.0
     for k in range(len(delta)):
         if delta[k] == 0.0:
             m[k] = m[k + 1] = 0.0
-        else:
-            a, b = m[k] / delta[k], m[k + 1] / delta[k]
-            if a < 0.0:
-                m[k] = 0.0
-            if b < 0.0:
-                m[k + 1] = 0.0
-            s = a * a + b * b
-            if s > 9.0:  # step 3: keep (a, b) inside the circle of radius 3
-                tau = 3.0 / np.sqrt(s)
-                m[k], m[k + 1] = tau * a * delta[k], tau * b * delta[k]
+            continue
+        a, b = m[k] / delta[k], m[k + 1] / delta[k]  # both >= 0 after step 2
+        s = a * a + b * b
+        if s > 9.0:  # step 3: keep (a, b) inside the circle of radius 3
+            tau = 3.0 / np.sqrt(s)
+            m[k], m[k + 1] = tau * a * delta[k], tau * b * delta[k]
     return m
 
 

@@ -154,11 +154,15 @@ class Framebuffer:
             levels = vec3(0.0)
             alpha = 1.0
             if transparent:
-                # Light over nothing: the tone-mapped colour is premultiplied by
-                # an opacity at least the layers' coverage and at least its
-                # brightest channel (so additive glows composite as light).
+                # Over nothing: covered light is tone-mapped as the straight
+                # colour it is (light / coverage) and premultiplied back;
+                # uncovered light (additive glow) is its own opacity, its
+                # brightest channel, so it composites as light.
+                covered = 1.0 - through
                 shown = aces_filmic(light * exposure + glow)
-                alpha = ti.min(ti.max(1.0 - through, shown.max()), 1.0)
+                if covered > 1.0 / 255.0:
+                    shown = covered * aces_filmic((light * exposure + glow) / covered)
+                alpha = ti.min(ti.max(covered, shown.max()), 1.0)
                 if alpha > 0.0:
                     levels = self._encode(ti.min(shown / alpha, 1.0))
             else:
