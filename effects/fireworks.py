@@ -1,7 +1,7 @@
 """Fireworks: rockets on glowing trails burst into shells of coloured sparks that drift down and fade."""
 
-from engine import (Burst, Camera, Choice, Directional, Drag, Emitter, Gaussian, Hidden, InCone, KillBox,
-                    OnSphere, ParticleKind, Scene, Segment, Spawn, Sprite, Streak, Trail, Uniform)
+from engine import (Bloom, Burst, Camera, Choice, Curve, Directional, Drag, Emitter, Gaussian, Hidden, InCone,
+                    KillBox, OnSphere, ParticleKind, Scene, Segment, Spawn, Sprite, Streak, Trail, Uniform)
 
 #: Shell colours, linear RGB; a whole burst shares one (``shared=True``).
 PALETTE = (
@@ -43,7 +43,21 @@ def scene() -> Scene:
         look=Hidden(),
         drag=Drag(coefficient=0.5, area=1.5e-3),
         trails=(Trail("smoke_spark", rate=260.0, velocity=Gaussian((0.0, -2.0, 0.0), 0.8), inherit=0.25),),
-        on_death=(Spawn("spark", count=400, velocity=Directional(OnSphere(), Uniform(13.0, 16.0)), inherit=0.3),),
+        on_death=(Spawn("spark", count=400, velocity=Directional(OnSphere(), Uniform(13.0, 16.0)), inherit=0.3),
+                  Spawn("flash", count=1, inherit=0.3)),
+    )
+    # The burst itself: a brief flare where the shell breaks, gone in a fifth of a second.
+    flash = ParticleKind(
+        "flash",
+        lifespan=0.22,
+        mass=0.01,
+        color=(1.0, 0.85, 0.6),
+        size=4.0,
+        collides=False,
+        rotation=Uniform(0.0, 6.283),
+        look=Sprite(shape="flare", intensity=3.0, fade=0.0,
+                    opacity_over_life=Curve(((0.0, 1.0), (0.25, 0.6), (1.0, 0.0))),
+                    size_over_life=Curve(((0.0, 0.6), (1.0, 1.2)))),
     )
     trail_spark = ParticleKind(
         "smoke_spark",
@@ -65,7 +79,7 @@ def scene() -> Scene:
     return Scene(
         name="fireworks",
         description=__doc__.strip(),
-        kinds=(rocket, spark, ember, trail_spark),
+        kinds=(rocket, spark, ember, trail_spark, flash),
         emitters=(launcher,),
         capacity=120_000,
         bounds=KillBox((-80.0, -1.0, -80.0), (80.0, 80.0, 80.0)),
@@ -76,4 +90,5 @@ def scene() -> Scene:
         background=(0.004, 0.005, 0.012),
         background_top=(0.0, 0.0, 0.002),
         exposure=1.0,
+        bloom=Bloom(threshold=0.8, strength=0.5, radius=0.008),
     )
