@@ -15,7 +15,7 @@ from .forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repel
 from .playback import frames
 from .render import Camera, Dot, Hidden, Sprite
 from .render.looks import Streak
-from .render.looks import Ball, Checker, Floor, Light, Solid, Stripes, Surface, Tube
+from .render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Stripes, Surface, Tube
 from .runtime import init
 from .system import System
 from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
@@ -25,7 +25,7 @@ __all__ = [
     "CurlNoise", "Gravitation", "OrbitingDisk", "Repeller", "Vortex",
     "Air", "AlongNormal", "Attractor", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
-    "KillBox", "Light", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
+    "KillBox", "Light", "Mesh", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
     "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
     "Streak", "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "frames", "grid_index", "init", "rope",
     "soft_lattice",

@@ -16,8 +16,6 @@ particle field.
 """
 
 
-from dataclasses import dataclass
-
 import numpy as np
 import taichi as ti
 
@@ -45,30 +43,14 @@ def rotation_matrix(axis: vec3, angle: ti.f32) -> mat3:
     return ti.Matrix.identity(ti.f32, 3) + ti.sin(angle) * cross + (1.0 - ti.cos(angle)) * (cross @ cross)
 
 
-@dataclass
-class MeshKind:
-    """What the kernels need of one mesh kind, as compile-time constants."""
-
-    index: int  # the kind's position in the scene
-    offset: int  # its first triangle in the shared fields
-    count: int  # its triangles
-    scale: tuple
-    size: float | None  # constant size [m], or None to read the attribute
-    rotates: bool
-    axis: tuple | None  # constant unit axis, or None to read the attribute
-    color: tuple | None  # constant colour, or None to read the attribute
-    pattern: object  # ``color(uv) -> vec3`` or None for the particle's colour
-
-    def __post_init__(self):
-        self.has_constant_size = self.size is not None
-        self.has_constant_axis = self.axis is not None
-        self.has_constant_color = self.color is not None
-        self.has_pattern = self.pattern is not None
-
-
 @ti.data_oriented
 class MeshInstances:
     """The meshes of a scene's mesh kinds, and how to place and paint their triangles.
+
+    What differs between kinds (mesh, scale, constant size, axis or colour)
+    sits in small per-kind tables read at run time, so a scene with many mesh
+    kinds compiles no more code than one with a single kind; only patterns
+    are compiled per look.
 
     Args:
         pool: the particles, read only.
@@ -81,42 +63,73 @@ class MeshInstances:
     def __init__(self, pool: ParticlePool, kinds, first: int, limit: int, pattern_func):
         self.pool = pool
         self.first = first
-        vertices, triangles, uvs, self.kinds = [], [], [], []
+        n = len(kinds)
+        first_triangle, triangle_counts = np.zeros(n, np.int32), np.zeros(n, np.int32)
+        scale, size = np.ones((n, 3), np.float32), np.full(n, -1.0, np.float32)
+        rotates, axis = np.zeros(n, np.int32), np.zeros((n, 3), np.float32)
+        reads_color, color = np.zeros(n, np.int32), np.zeros((n, 3), np.float32)
+        pattern = np.full(n, -1, np.int32)
+        self.patterns, self.shapes = [], []
+        vertices, triangles, uvs = [], [], []
         vertex_count = triangle_count = 0
         for index, kind in enumerate(kinds):
-            if not isinstance(kind.look, Mesh):
+            look = kind.look
+            if not isinstance(look, Mesh):
                 continue
-            data, look = kind.look.data, kind.look
+            data = look.data
             vertices.append(data.vertices)
             triangles.append(data.triangles + vertex_count)
             uvs.append(data.uvs.reshape(-1, 2))
-            axis = constant_or_none(kind.spin_axis) if kind.spin_axis is not None else None
-            if axis is not None:
-                axis = tuple(float(a) for a in np.asarray(axis) / np.linalg.norm(axis))
-            self.kinds.append(MeshKind(index, triangle_count, len(data.triangles), look.scale,
-                                       constant_or_none(kind.size), kind.tumbles, axis,
-                                       constant_or_none(kind.color),
-                                       None if look.pattern is None else pattern_func(look.pattern)))
+            first_triangle[index], triangle_counts[index] = triangle_count, len(data.triangles)
             vertex_count += len(data.vertices)
             triangle_count += len(data.triangles)
-        self.shapes = [kinds[k.index].look.shape for k in self.kinds]
+            scale[index] = look.scale
+            constant_size = constant_or_none(kind.size)
+            size[index] = -1.0 if constant_size is None else constant_size  # -1: read the attribute
+            rotates[index] = kind.tumbles
+            constant_axis = constant_or_none(kind.spin_axis) if kind.spin_axis is not None else None
+            if constant_axis is not None:  # else (0, 0, 0): read the attribute
+                axis[index] = np.asarray(constant_axis) / np.linalg.norm(constant_axis)
+            if look.pattern is not None:
+                pattern[index] = len(self.patterns)
+                self.patterns.append(pattern_func(look.pattern))
+            elif constant_or_none(kind.color) is None:
+                reads_color[index] = 1
+            else:
+                color[index] = constant_or_none(kind.color)
+            self.shapes.append(look.shape)
         #: Triangles reserved per slot: the largest mesh among the kinds.
-        self.per_slot = max(k.count for k in self.kinds)
+        self.per_slot = int(triangle_counts.max())
         if first + pool.capacity * self.per_slot >= limit:
             raise EmberError(f"{pool.capacity} particles of up to {self.per_slot} mesh triangles each need more "
                              f"primitive ids than the depth buffer has ({limit - first}); lower the capacity "
                              f"or use a smaller mesh")
+        self.end = first + pool.capacity * self.per_slot
+        self.any_rotates = bool(rotates.any())
         self.vertex = fields.vector(3, ti.f32, vertex_count)
         fields.fill(self.vertex, np.concatenate(vertices).astype(np.float32))
         self.triangle_vertex = fields.vector(3, ti.i32, triangle_count)
         fields.fill(self.triangle_vertex, np.concatenate(triangles).astype(np.int32))
         self.corner_uv = fields.vector(2, ti.f32, 3 * triangle_count)
         fields.fill(self.corner_uv, np.concatenate(uvs).astype(np.float32))
-        self.end = first + pool.capacity * self.per_slot
+        self.kind_first_triangle = self._table(ti.i32, first_triangle)
+        self.kind_triangles = self._table(ti.i32, triangle_counts)
+        self.kind_scale = self._table(ti.f32, scale)
+        self.kind_size = self._table(ti.f32, size)
+        self.kind_rotates = self._table(ti.i32, rotates)
+        self.kind_axis = self._table(ti.f32, axis)
+        self.kind_reads_color = self._table(ti.i32, reads_color)
+        self.kind_color = self._table(ti.f32, color)
+        self.kind_pattern = self._table(ti.i32, pattern)
+
+    @staticmethod
+    def _table(dtype, values: np.ndarray):
+        table = fields.scalar(dtype, len(values)) if values.ndim == 1 else fields.vector(3, dtype, len(values))
+        fields.fill(table, values)
+        return table
 
     def stage_names(self) -> list[str]:
-        shapes = ", ".join(self.shapes)
-        return [f"render: mesh particles ({shapes}), {self.per_slot} triangles per slot, "
+        return [f"render: mesh particles ({', '.join(self.shapes)}), {self.per_slot} triangles per slot, "
                 f"placed at draw time, depth-buffered"]
 
     @ti.func
@@ -136,52 +149,49 @@ class MeshInstances:
         p = self.pool
         ok = False
         w0, w1, w2 = vec3(0.0), vec3(0.0), vec3(0.0)
-        if p.state[i] == SlotState.ALIVE:
-            born = True
-            if ti.static(p.has_age):
-                born = p.age[i] >= 0.0
-            k = self._kind(i)
-            for _m, mk in ti.static(enumerate(self.kinds)):
-                if born and k == mk.index and t < mk.count:
-                    size = 0.0
-                    if ti.static(mk.has_constant_size):
-                        size = mk.size
-                    else:
-                        size = p.size[i]
-                    stretch = vec3(mk.scale) * size
-                    turn = ti.Matrix.identity(ti.f32, 3)
-                    if ti.static(mk.rotates):
-                        angle = p.rotation[i]
-                        if ti.static(p.has_spin):
-                            angle += p.spin[i] * ti.max(p.age[i], 0.0)
-                        axis = vec3(0.0)
-                        if ti.static(mk.has_constant_axis):
-                            axis = vec3(mk.axis)
-                        else:
+        k = self._kind(i)
+        born = p.state[i] == SlotState.ALIVE
+        if ti.static(p.has_age):
+            born = born and p.age[i] >= 0.0
+        if born and t < self.kind_triangles[k]:
+            size = self.kind_size[k]
+            if ti.static(p.has_size):
+                if size < 0.0:
+                    size = p.size[i]
+            stretch = self.kind_scale[k] * size
+            turn = ti.Matrix.identity(ti.f32, 3)
+            if ti.static(self.any_rotates):
+                if self.kind_rotates[k] != 0:
+                    angle = p.rotation[i]
+                    if ti.static(p.has_spin):
+                        angle += p.spin[i] * ti.max(p.age[i], 0.0)
+                    axis = self.kind_axis[k]
+                    if ti.static(p.has_spin_axis):
+                        if axis.dot(axis) == 0.0:
                             axis = p.spin_axis[i]
-                        turn = rotation_matrix(axis, angle)
-                    corner = self.triangle_vertex[mk.offset + t]
-                    x = p.position[i]
-                    w0 = x + turn @ (self.vertex[corner[0]] * stretch)
-                    w1 = x + turn @ (self.vertex[corner[1]] * stretch)
-                    w2 = x + turn @ (self.vertex[corner[2]] * stretch)
-                    ok = True
+                    turn = rotation_matrix(axis, angle)
+            corner = self.triangle_vertex[self.kind_first_triangle[k] + t]
+            x = p.position[i]
+            w0 = x + turn @ (self.vertex[corner[0]] * stretch)
+            w1 = x + turn @ (self.vertex[corner[1]] * stretch)
+            w2 = x + turn @ (self.vertex[corner[2]] * stretch)
+            ok = True
         return ok, w0, w1, w2
 
     @ti.func
     def albedo(self, i: ti.i32, t: ti.i32, weights: vec3) -> vec3:
         """Colour of slot ``i``'s triangle ``t`` where its corners weigh ``weights`` (sum 1)."""
         k = self._kind(i)
-        out = vec3(0.0)
-        for _m, mk in ti.static(enumerate(self.kinds)):
-            if k == mk.index:
-                if ti.static(mk.has_pattern):
-                    base = 3 * (mk.offset + t)
-                    uv = (self.corner_uv[base] * weights[0] + self.corner_uv[base + 1] * weights[1]
-                          + self.corner_uv[base + 2] * weights[2])
-                    out = mk.pattern(uv)
-                elif ti.static(mk.has_constant_color):
-                    out = vec3(mk.color)
-                else:
-                    out = self.pool.color[i]
+        out = self.kind_color[k]
+        if ti.static(self.pool.has_color):
+            if self.kind_reads_color[k] != 0:
+                out = self.pool.color[i]
+        if ti.static(len(self.patterns) > 0):
+            which = self.kind_pattern[k]
+            base = 3 * (self.kind_first_triangle[k] + t)
+            uv = (self.corner_uv[base] * weights[0] + self.corner_uv[base + 1] * weights[1]
+                  + self.corner_uv[base + 2] * weights[2])
+            for c, pattern in ti.static(enumerate(self.patterns)):
+                if which == c:
+                    out = pattern(uv)
         return out

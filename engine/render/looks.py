@@ -152,12 +152,12 @@ class Mesh:
 
     Attributes:
         shape: ``"cube"``, ``"tetrahedron"``, ``"octahedron"``, ``"quad"`` (a flat
-            square, two-sided: confetti) or ``"obj"``.
+            square in the model xz-plane, two-sided: confetti) or ``"obj"``.
         obj: path of a Wavefront OBJ file when ``shape`` is ``"obj"``; read when the
             look is made, centred and scaled to circumradius 1.
         pattern: Solid, Checker or Stripes over each face's uv; ``None`` paints the
             particle's own colour.
-        scale: stretch of the unit mesh along model x, y, z (confetti strips: (1, 0.4, 1)).
+        scale: stretch of the unit mesh along model x, y, z (confetti strips: (1, 1, 0.5)).
     """
 
     shape: str = "cube"

@@ -3,7 +3,8 @@
 Every mesh is in *unit* model coordinates: centred on the origin and scaled
 so that its farthest vertex is at distance 1 from it, except the cube, whose
 corners are at (±1, ±1, ±1) (its half edge is 1), and the quad, the square
-(±1, ±1, 0) with normal +z. A particle of size r [m] draws the mesh times r,
+(±1, 0, ±1) with normal +y: a card lying flat, so that a piece at rest on
+the ground needs only a turn about the vertical. A particle of size r [m] draws the mesh times r,
 so r is a half edge for the cube and the quad and a circumradius for the
 others. Closed meshes are wound counter-clockwise seen from outside: the
 right-hand normal ``(v1 − v0) × (v2 − v0)`` of every triangle points out.
@@ -109,7 +110,8 @@ def _octahedron() -> MeshData:
 
 
 def _quad() -> MeshData:
-    vertices = np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], np.float32)
+    # Counter-clockwise seen from +y: the right-hand normal is +y.
+    vertices = np.array([(-1, 0, 1), (1, 0, 1), (1, 0, -1), (-1, 0, -1)], np.float32)
     triangles = np.array([(0, 1, 2), (0, 2, 3)], np.int32)
     uvs = np.array([[(0, 0), (1, 0), (1, 1)], [(0, 0), (1, 1), (0, 1)]], np.float32)
     return MeshData(vertices, triangles, uvs)
