@@ -174,3 +174,15 @@ def test_missing_and_binary_files(tmp_path):
 def test_degenerate_meshes_are_refused():
     with pytest.raises(engine.EmberError, match="zero total area"):
         MeshSurface(np.zeros((3, 3)), np.array([[0, 1, 2]]))
+
+
+def test_every_asset_is_shipped_as_package_data():
+    # A non-editable install copies only the package data pyproject.toml names (checked by hand once:
+    # the wheel holds effects/assets/torus.obj); this keeps a new asset from being left out.
+    import fnmatch
+    import tomllib
+
+    root = Path(__file__).parent.parent
+    patterns = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["effects"]
+    assets = [p.relative_to(root / "effects").as_posix() for p in (root / "effects" / "assets").iterdir()]
+    assert assets and all(any(fnmatch.fnmatch(a, pattern) for pattern in patterns) for a in assets)
