@@ -180,7 +180,11 @@ def test_every_asset_is_shipped_as_package_data():
     # A non-editable install copies only the package data pyproject.toml names (checked by hand once:
     # the wheel holds effects/assets/torus.obj); this keeps a new asset from being left out.
     import fnmatch
-    import tomllib
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
 
     root = Path(__file__).parent.parent
     patterns = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["effects"]

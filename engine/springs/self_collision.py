@@ -28,8 +28,8 @@ opposes the approach).
 Pairs that are neighbours in the mesh are left out: nodes of one network
 whose rest distance is below the thickness, and nodes joined by a spring.
 Candidates come from a :class:`~engine.springs.hash_grid.HashGrid` with
-cubes of the largest thickness, searched over the 27 cubes around a node in
-a fixed order; every node gathers its own correction (no scatter), so the
+cubes twice the largest thickness, searched over the 8 cubes nearest a node
+in a fixed order; every node gathers its own correction (no scatter), so the
 sums run in the same order on any number of threads.
 """
 
@@ -88,7 +88,9 @@ class SelfCollisionStage:
         fields.fill(self.node_group, group.astype(np.int32))
         self.correction_x = fields.vector(3, ti.f32, self.count)  # [m]
         self.correction_v = fields.vector(3, ti.f32, self.count)  # [m/s]
-        self.grid = HashGrid(self.count, self.cell, self.member)
+        # Cubes twice the largest thickness: every node within a thickness of x lies in the
+        # 2 x 2 x 2 cubes nearest x, 8 lookups instead of 27 with cubes one thickness wide.
+        self.grid = HashGrid(self.count, 2.0 * self.cell, self.member)
         self.has_springs = stage.has_springs
         self.member_count = int((thickness > 0).sum())
 
@@ -128,9 +130,13 @@ class SelfCollisionStage:
             dx, dv, contacts = vec3(0.0), vec3(0.0), 0
             if self.member(i):
                 xi, vi, wi = p.position[i], p.velocity[i], self.inverse_mass(i, t)
+                # The 2 x 2 x 2 cubes nearest x: toward the lower neighbour along an axis where x
+                # lies in the lower half of its cube.
+                scaled = xi / self.grid.cell
                 ci = self.grid.point_cell[i]
-                for o in range(27):  # the 27 cubes around i, always in this order
-                    c = ci + ivec3(o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1)
+                low = ci - ivec3(scaled - ti.cast(ci, ti.f32) < 0.5)
+                for o in range(8):  # always in this order
+                    c = low + ivec3(o % 2, (o // 2) % 2, o // 4)
                     b = self.grid.bucket_of(c)
                     for k in range(self.grid.bucket_start[b], self.grid.bucket_start[b + 1]):
                         j = self.grid.entries[k]
