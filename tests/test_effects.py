@@ -46,7 +46,7 @@ def near_mask(world, positions) -> np.ndarray:
 
 
 def test_discovery_finds_the_presets():
-    assert {"fireworks", "fountain", "cloth", "rope", "flag"} <= set(preset_names())
+    assert {"fireworks", "fountain", "cloth", "rope", "flag", "cloth_fold", "sparks", "dissolve"} <= set(preset_names())
 
 
 @pytest.mark.parametrize("name", preset_names())
