@@ -9,7 +9,9 @@ between them):
 1. every spring's force, stored per spring;
 2. every triangle's air force, stored per triangle;
 3. every node gathers its springs' and triangles' forces through a fixed
-   adjacency list (CSR), then integrates, follows its pin, and collides.
+   adjacency list (CSR), then integrates, follows its pin, and collides;
+4. only for networks with ``self_collision``: nodes are binned in a hash
+   grid and pushed a thickness apart (:mod:`engine.springs.self_collision`).
 
 Gathering in a fixed order instead of scattering with float atomics makes
 the result independent of thread scheduling, and every spring gives its two
