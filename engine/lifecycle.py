@@ -194,6 +194,14 @@ class Lifecycle:
         return n
 
     @ti.func
+    def _in_block(self, starts: ti.template(), b: ti.i32, total: ti.i32) -> ti.i32:
+        """How many of a count block ``b`` holds, from the exclusive scan ``starts`` and its ``total``."""
+        end = total
+        if b + 1 < self.block_count:
+            end = starts[b + 1]
+        return end - starts[b]
+
+    @ti.func
     def _born(self, i: ti.i32) -> ti.i32:
         born = 1
         if ti.static(self.pool.has_age):
@@ -347,17 +355,20 @@ class Lifecycle:
             self.frame_totals[1] = p.free_top[None]
             self.frame_totals[2] = quiet_run
             self.frame_totals[3] = parent_run
-        # 4. Release quiet deaths onto the free stack, in slot order.
+        # 4. Release quiet deaths onto the free stack, in slot order. Phases
+        #    4, 6 and 7 visit only the blocks phase 2 counted something in, so
+        #    a frame with few deaths reads the slots once, not three times.
         top_before = self.frame_totals[1]
         for b in range(self.block_count):
-            o = top_before + self.block_quiet[b]
-            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                if p.state[i] > SlotState.ALIVE and self._requests_of(i) == 0 and i >= p.reserved:
-                    p.free_stack[o] = i
-                    p.state[i] = ti.u8(SlotState.FREE)
-                    if ti.static(self.has_particle_requests):
-                        self.request_count[i] = -1
-                    o += 1
+            if self._in_block(self.block_quiet, b, self.frame_totals[2]) > 0:
+                o = top_before + self.block_quiet[b]
+                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
+                    if p.state[i] > SlotState.ALIVE and self._requests_of(i) == 0 and i >= p.reserved:
+                        p.free_stack[o] = i
+                        p.state[i] = ti.u8(SlotState.FREE)
+                        if ti.static(self.has_particle_requests):
+                            self.request_count[i] = -1
+                        o += 1
         # 5. Emitter spawns.
         top = top_before + self.frame_totals[2]
         serial_base = ti.u32(p.counters[Counter.SERIAL])
@@ -366,22 +377,29 @@ class Lifecycle:
         # 6. Children of particles, in slot order. Only slots occupied in
         #    phase 2 take part;
         #    particles born in this pass wait for the next frame.
+        #    A block without requests is skipped: its slots would spawn nothing
+        #    (and a slot whose contact flag is set always requests).
         if ti.static(self.has_particle_requests):
             for b in range(self.block_count):
                 j = self.block_requests[b]
-                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                    if self.request_count[i] >= 0:
-                        j += self._spawn_children(i, j, top, serial_base, frame_dt)
+                block_end = self.frame_totals[0]
+                if b + 1 < self.block_count:
+                    block_end = self.block_requests[b + 1]
+                if block_end > j:
+                    for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
+                        if self.request_count[i] >= 0:
+                            j += self._spawn_children(i, j, top, serial_base, frame_dt)
         # 7. Release the parents, after every child has read its parent.
         requests = self.frame_totals[0]
         granted = ti.min(requests, top)
         for b in range(self.block_count):
-            o = top - granted + self.block_parents[b]
-            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                if p.state[i] > SlotState.ALIVE and i >= p.reserved:
-                    p.free_stack[o] = i
-                    p.state[i] = ti.u8(SlotState.FREE)
-                    o += 1
+            if self._in_block(self.block_parents, b, self.frame_totals[3]) > 0:
+                o = top - granted + self.block_parents[b]
+                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
+                    if p.state[i] > SlotState.ALIVE and i >= p.reserved:
+                        p.free_stack[o] = i
+                        p.state[i] = ti.u8(SlotState.FREE)
+                        o += 1
         # 8. Commit.
         for _ in range(1):
             deaths = self.frame_totals[2] + self.frame_totals[3]
