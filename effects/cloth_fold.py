@@ -49,7 +49,7 @@ def scene() -> Scene:
         fps=30.0,
         substeps=40,
         duration=4.0,
-        camera=Camera(position=(1.7, 0.8, 1.1), look_at=(0.0, 0.3, 0.2), fov=42.0),
+        camera=Camera(position=(1.3, 0.8, 1.1), look_at=(0.0, 0.28, 0.18), fov=38.0),
         background=(0.06, 0.06, 0.07),
         background_top=(0.2, 0.22, 0.26),
         light=Light(direction=(-0.5, 1.0, 0.6), ambient=0.3),
