@@ -26,8 +26,15 @@ vec2 = ti.math.vec2
 
 #: Nearest depth drawn [m]; particles closer to the eye are skipped.
 NEAR = 0.05
-#: Largest projected sprite radius [px]; bounds the cost of a sprite at the lens.
-MAX_RADIUS = 64.0
+#: Largest projected sprite radius as a fraction of the image height (at
+#: least 16 px); bounds the cost of a sprite at the lens while keeping sizes
+#: the same at every resolution for sprites smaller than that.
+MAX_RADIUS_FRACTION = 0.15
+
+
+def max_radius(height: int) -> float:
+    """Largest drawn sprite radius [px] in an image ``height`` pixels tall."""
+    return max(16.0, MAX_RADIUS_FRACTION * height)
 #: Largest bounding box [px²] a streak may cover; longer ones are skipped.
 MAX_STREAK_PIXELS = 65536
 #: Below this radius [px] a sprite's footprint is normalised to its integral.
@@ -51,6 +58,7 @@ class SpriteRenderer:
         self.geometry = geometry
         self.has_geometry = geometry is not None
         self.active = any(k.additive for k in self.looks)
+        self.max_radius = max_radius(framebuffer.height)
 
     def stage_names(self) -> list[str]:
         names = sorted({k.look.name for k in self.looks if k.additive})
@@ -92,7 +100,7 @@ class SpriteRenderer:
         fb = self.framebuffer
         r = ti.max(radius, 1.0)
         light *= (radius / r) ** 2
-        r = ti.min(r, MAX_RADIUS)
+        r = ti.min(r, self.max_radius)
         x0 = ti.max(ti.i32(ti.floor(cx - r)), 0)
         x1 = ti.min(ti.i32(ti.ceil(cx + r)), fb.width - 1)
         y0 = ti.max(ti.i32(ti.floor(cy - r)), 0)
@@ -125,7 +133,7 @@ class SpriteRenderer:
         look = self.appearance
         r = ti.max(radius, 1.0)
         light *= (radius / r) ** 2
-        r = ti.min(r, MAX_RADIUS)
+        r = ti.min(r, self.max_radius)
         theta = look.angle(i)
         c, s = ti.cos(theta), ti.sin(theta)
         first, second, w = look.frame(i, kind, a)

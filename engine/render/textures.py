@@ -22,8 +22,8 @@ import numpy as np
 from .. import checks
 from ..errors import EmberError
 
-#: Texels along each side of a layer: a sprite at the renderer's largest
-#: radius (64 px) spans 128 px, so it is never magnified beyond a texel per pixel.
+#: Texels along each side of a layer: a sprite up to 64 px in radius is
+#: never magnified beyond a texel per pixel (larger ones, bilinearly).
 TEXTURE_SIZE = 128
 
 PROCEDURAL_SHAPES = ("soft", "star", "flare", "smoke")
@@ -177,9 +177,9 @@ def procedural_alpha(shape: str) -> np.ndarray:
         alpha = np.clip(core + halo + ring + streak, 0, 1) * np.clip(1 - d2, 0, 1) ** 0.5
     elif shape == "smoke":
         fbm = sum(0.5 ** o * _value_noise(u, v, 3 * 2 ** o, 11 + o) for o in range(5)) / (2 - 0.5 ** 4)
-        falloff = np.clip(1.0 - d2, 0.0, 1.0) ** 1.5
-        alpha = np.clip((fbm - 0.25) * 1.9, 0.0, 1.0) * falloff
-        alpha = np.clip(alpha * 1.35, 0.0, 1.0)
+        # Dense, soft middle; the noise thins the puff unevenly and erodes its edge into wisps.
+        contrast = np.clip((fbm - 0.3) / 0.4, 0.0, 1.0)
+        alpha = np.clip(window * (0.25 + 1.0 * contrast) - 0.1 * (1.0 - window), 0.0, 1.0)
     else:
         raise EmberError(f"sprite shape must be one of {', '.join(PROCEDURAL_SHAPES)}, a Texture or a Flipbook, "
                          f"got {shape!r}")

@@ -31,7 +31,7 @@ from .. import fields
 from ..pool import ParticlePool, SlotState
 from .appearance import Appearance
 from .framebuffer import Framebuffer
-from .sprites import MAX_RADIUS, NEAR
+from .sprites import NEAR, max_radius
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
@@ -63,6 +63,7 @@ class TranslucentRenderer:
         self.framebuffer = framebuffer
         self.geometry = geometry
         self.has_geometry = geometry is not None
+        self.max_radius = max_radius(framebuffer.height)
         self.tiles_x = (framebuffer.width + TILE - 1) // TILE
         self.tiles_y = (framebuffer.height + TILE - 1) // TILE
         tiles = self.tiles_x * self.tiles_y
@@ -101,7 +102,7 @@ class TranslucentRenderer:
         zz = ti.max(z, NEAR)
         centre = vec2(0.5 * fb.width + focal * d.dot(right) / zz, 0.5 * fb.height - focal * d.dot(up) / zz)
         radius = self.appearance.radius(i, kind, self.appearance.life_fraction(i)) * focal / zz
-        r = ti.min(ti.max(radius, 1.0), MAX_RADIUS)
+        r = ti.min(ti.max(radius, 1.0), self.max_radius)
         dim = ti.min(radius / r, 1.0) ** 2  # sub-pixel sprites: widened to a pixel and made fainter
         reach = r
         if ti.static(kind.textured):
