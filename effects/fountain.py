@@ -1,9 +1,9 @@
-"""Fountain: a tall central jet and a ring of arching jets whose droplets splash on the ground."""
+"""Fountain: a tall central jet and a ring of arching jets whose droplets splash on the ground in a drifting mist."""
 
 import math
 
-from engine import (Camera, Directional, Disk, Drag, Emitter, Gaussian, InCone, KillBox, ParticleKind, Plane,
-                    Scene, Spawn, Sprite, Uniform)
+from engine import (Camera, Curve, Directional, Disk, Drag, Emitter, Floor, Gaussian, InCone, KillBox,
+                    ParticleKind, Plane, Scene, Solid, Spawn, Sprite, Uniform)
 
 #: A 2 mm water droplet: mass ρ (4/3) π r³ [kg] and cross-section π r² [m²].
 DROPLET_RADIUS = 0.002
@@ -39,7 +39,8 @@ def scene() -> Scene:
         drag=DROPLET_DRAG,
         die_on_contact=True,
         on_contact=(Spawn("splash", count=2, velocity=Directional(InCone((0.0, 1.0, 0.0), 55.0), Uniform(0.6, 1.8)),
-                          inherit=0.15),),
+                          inherit=0.15),
+                    Spawn("mist", count=1, velocity=Gaussian((0.0, 0.5, 0.0), 0.3), inherit=0.05)),
         look=Sprite(intensity=0.55, fade=0.0),
     )
     splash = ParticleKind(
@@ -51,6 +52,21 @@ def scene() -> Scene:
         drag=DROPLET_DRAG,
         look=Sprite(intensity=0.8, fade=1.5),
     )
+    # Spray: translucent puffs that swell, drift and thin out, sorted by depth.
+    mist = ParticleKind(
+        "mist",
+        lifespan=Uniform(1.2, 2.2),
+        mass=1e-5,
+        color=(0.55, 0.68, 0.85),
+        size=Uniform(0.12, 0.22),
+        drag=Drag(coefficient=1.0, area=4e-3),  # light and bulky: it rides the air
+        collides=False,
+        rotation=Uniform(0.0, 6.283),
+        spin=Uniform(-0.6, 0.6),
+        look=Sprite(shape="smoke", blend="over", fade=0.0, intensity=0.35, soft=0.3,
+                    opacity_over_life=Curve(((0.0, 0.0), (0.15, 0.12), (1.0, 0.0))),
+                    size_over_life=Curve(((0.0, 0.5), (1.0, 2.2)))),
+    )
     central = Emitter(
         "droplet",
         shape=Disk((0.0, 0.3, 0.0), radius=0.04),
@@ -61,7 +77,7 @@ def scene() -> Scene:
     return Scene(
         name="fountain",
         description=__doc__.strip(),
-        kinds=(droplet, splash),
+        kinds=(droplet, splash, mist),
         emitters=(central,) + tuple(_ring_jet(i) for i in range(RING_JETS)),
         capacity=120_000,
         colliders=(Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), elasticity=0.35, friction=0.4, name="ground"),),
@@ -72,4 +88,5 @@ def scene() -> Scene:
         camera=Camera(position=(0.0, 2.2, 12.5), look_at=(0.0, 2.6, 0.0), fov=45.0),
         background=(0.012, 0.016, 0.03),
         background_top=(0.002, 0.003, 0.008),
+        floor=Floor(pattern=Solid((0.05, 0.06, 0.08)), extent=14.0),
     )
