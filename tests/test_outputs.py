@@ -12,6 +12,7 @@ import pytest
 from PIL import Image
 
 import engine
+from engine.cli import main
 from engine.errors import EmberError
 from engine.outputs import (ContactSheet, Mp4Video, PillowAnimation, PngSequence, chosen_frames,
                             frame_durations, partial_path)
@@ -77,6 +78,17 @@ def test_the_png_sequence_is_the_default_and_can_carry_a_contact_sheet(sequence)
         # The label covers the tile's bottom-left corner; the top half is the frame itself, untouched.
         tile = tiles[top:top + HEIGHT // 2, left:left + WIDTH]
         assert np.array_equal(tile, frames[index][:HEIGHT // 2]), f"tile {slot} is frame {index}"
+
+
+def test_a_resumed_sequence_fills_its_contact_sheet_from_the_frames_on_disk(sequence, tmp_path):
+    out = tmp_path / "frames"
+    first = ember(*RENDER, "--frames", "10", "--checkpoint-every", "5", "--out", str(out), "--contact-sheet")
+    assert first.returncode == 0, first.stderr
+    resumed = ember(*RENDER, "--resume", "--out", str(out), "--contact-sheet")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming fountain at frame 10 of 16" in resumed.stdout
+    with Image.open(out / "contact_sheet.png") as mine, Image.open(sequence[0] / "contact_sheet.png") as whole:
+        assert np.array_equal(np.asarray(mine), np.asarray(whole)), "the same sheet as one uninterrupted render"
 
 
 @pytest.mark.parametrize("name", ["gif", "webp", "apng"])
@@ -194,13 +206,17 @@ def test_transparent_render_leaves_the_background_out(tmp_path):
     if "transparent" not in engine.World.render.__code__.co_varnames:
         pytest.skip("World.render has no transparent keyword in this tree")
     path = tmp_path / "alpha.apng"
-    result = ember(*RENDER, "--out", str(path), "--transparent")
+    # Fireworks: rockets and sparks on an empty night sky, no floor.
+    result = ember("render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--frames", "60", "--seed", "3",
+                   "--arch", "cpu", "--quiet", "--out", str(path), "--transparent")
     assert result.returncode == 0, result.stderr
     frames, _ = animation_frames(path)
-    assert len(frames) == FRAMES and frames[-1].shape == (HEIGHT, WIDTH, 4)
-    alpha = frames[-1][..., 3]
-    # The fountain's droplets cover a few percent of the frame; the rest, sky and all, is left out.
-    assert 0 < (alpha > 0).mean() < 0.2 and alpha[0, 0] == 0 and alpha[-1, -1] == 0
+    assert len(frames) == 60 and frames[-1].shape == (HEIGHT, WIDTH, 4)
+    # Frame 20: three rockets climbing, a few pixels each (0.3 % of this frame); the sky is left out entirely.
+    alpha = frames[20][..., 3]
+    assert 0 < (alpha > 0).mean() < 0.02 and frames[20][alpha > 0, :3].max() > 0
+    # Frame 59: a shell's glow spreads wide, yet the corners stay clear.
+    assert all(frames[-1][y, x, 3] == 0 for y, x in ((0, 0), (0, -1), (-1, 0), (-1, -1)))
 
 
 def test_an_error_while_rendering_leaves_no_file(tmp_path):
@@ -312,27 +328,23 @@ BAD = [
 
 
 @pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
-def test_bad_output_options_are_refused_in_one_line(args, message, tmp_path):
+def test_bad_output_options_are_refused_in_one_line(args, message, tmp_path, capsys):
     (tmp_path / "exists.gif").write_bytes(b"earlier")
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     before = sorted(p.name for p in tmp_path.iterdir())
-    result = ember("render", "fountain", "--arch", "cpu", "--quiet", *args)
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert any(line.startswith("error: ") and message in line for line in lines), result.stderr
-    assert "Traceback" not in result.stderr and "Starting on arch" not in result.stdout + result.stderr
+    assert main(["render", "fountain", "--arch", "cpu", "--quiet", *args]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert any(line.startswith("error: ") and message in line for line in lines), lines
+    assert all(line.startswith("error: ") for line in lines), "one line per problem, no traceback"
     assert sorted(p.name for p in tmp_path.iterdir()) == before, "nothing written"
 
 
-def test_mp4_without_the_extra_names_the_install_command(tmp_path):
-    blocker = tmp_path / "site"
-    blocker.mkdir()
-    (blocker / "imageio_ffmpeg.py").write_text("raise ImportError('not installed')\n")
-    env = {**os.environ, "PYTHONPATH": str(blocker)}
-    result = ember("render", "fountain", "--format", "mp4", "--out", str(tmp_path / "x.mp4"), env=env)
-    assert result.returncode == 2
-    assert result.stderr.strip().splitlines()[-1] == \
-        "error: --format mp4 needs the imageio-ffmpeg package: pip install 'ember[video]'"
+def test_mp4_without_the_extra_names_the_install_command(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails as if it were not installed
+    assert main(["render", "fountain", "--format", "mp4", "--out", str(tmp_path / "x.mp4")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == \
+        ["error: --format mp4 needs the imageio-ffmpeg package: pip install 'ember[video]'"]
+    assert not list(tmp_path.iterdir())
 
 
 def test_numpy_frames_are_the_rendered_pngs(sequence):

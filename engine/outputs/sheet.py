@@ -5,7 +5,9 @@ so it costs a few hundred kilobytes whatever the render's length. Frames
 are chosen before the render starts (the first, the last, and evenly
 between), so the sheet can be filled as frames arrive; a resumed PNG
 sequence fills the tiles before its checkpoint from the PNGs on disk. A
-render that stops before its last chosen frame writes no sheet.
+render that stops before its last chosen frame writes no sheet. Transparent
+frames are shown over a grey checkerboard, the usual sign of transparency,
+so the sheet itself is an opaque RGB image.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ TILE_WIDTH = 320
 GAP, GAP_COLOR = 6, (28, 28, 30)
 #: Label text size [px].
 LABEL_SIZE = 11
+#: Checkerboard behind transparent frames: square side [px] and its two greys (sRGB).
+CHECKER, CHECKER_GREYS = 8, (96, 128)
 
 
 def chosen_frames(total: int, count: int = SHEET_FRAMES) -> list[int]:
@@ -41,37 +45,40 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+def over_checkerboard(tile: Image.Image) -> Image.Image:
+    """An RGBA tile composited over a grey checkerboard; an RGB tile unchanged."""
+    if tile.mode != "RGBA":
+        return tile
+    y, x = np.mgrid[0:tile.height, 0:tile.width]
+    grey = np.where((x // CHECKER + y // CHECKER) % 2 == 0, *CHECKER_GREYS).astype(np.uint8)
+    board = Image.fromarray(np.dstack([grey, grey, grey, np.full_like(grey, 255)]), "RGBA")
+    board.alpha_composite(tile)
+    return board.convert("RGB")
+
+
 def label_tile(tile: Image.Image, text: str) -> None:
-    """Draw ``text`` small at the bottom-left of ``tile``, on a dark box so it reads over any frame."""
+    """Draw ``text`` small at the bottom-left of an RGB ``tile``, on a black box so it reads over any frame."""
     draw = ImageDraw.Draw(tile)
     font = _font(LABEL_SIZE)
     left, top, right, bottom = draw.textbbox((0, 0), text, font=font)
     pad = 3
     box = (0, tile.height - (bottom - top) - 2 * pad, right - left + 2 * pad, tile.height)
-    fill = (0, 0, 0, 170) if tile.mode == "RGBA" else (0, 0, 0)
-    if tile.mode == "RGBA":
-        overlay = Image.new("RGBA", tile.size, (0, 0, 0, 0))
-        ImageDraw.Draw(overlay).rectangle(box, fill=fill)
-        tile.alpha_composite(overlay)
-        draw = ImageDraw.Draw(tile)
-    else:
-        draw.rectangle(box, fill=fill)
-    draw.text((box[0] + pad - left, box[1] + pad - top), text, font=font, fill=(230, 230, 230, 255))
+    draw.rectangle(box, fill=(0, 0, 0))
+    draw.text((box[0] + pad - left, box[1] + pad - top), text, font=font, fill=(230, 230, 230))
 
 
 def compose(tiles: dict[int, Image.Image], fps: float, columns: int = SHEET_COLUMNS) -> Image.Image:
-    """Lay labelled ``tiles`` (frame number -> tile, all one size and mode) out in rows of ``columns``."""
+    """Lay labelled ``tiles`` (frame number -> tile, all one size and mode) out in rows of ``columns``: RGB."""
     order = sorted(tiles)
     first = tiles[order[0]]
     columns = min(columns, len(order))
     rows = -(-len(order) // columns)
     width = columns * first.width + (columns + 1) * GAP
     height = rows * first.height + (rows + 1) * GAP
-    background = (0, 0, 0, 0) if first.mode == "RGBA" else GAP_COLOR
-    sheet = Image.new(first.mode, (width, height), background)
+    sheet = Image.new("RGB", (width, height), GAP_COLOR)
     for slot, index in enumerate(order):
-        tile = tiles[index].copy()
-        label_tile(tile, f"{index}  {index / fps:.2f} s")
+        tile = over_checkerboard(tiles[index]).copy()
+        label_tile(tile, f"#{index}  {index / fps:.2f} s")
         row, column = divmod(slot, columns)
         sheet.paste(tile, (GAP + column * (first.width + GAP), GAP + row * (first.height + GAP)))
     return sheet
