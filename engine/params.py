@@ -71,6 +71,9 @@ UNITS: dict[str, str] = {
     "drag_coefficient": "c_d", "amplitude": "m", "frequency": "Hz", "phase": "rad", "times": "s",
     "offsets": "m", "release": "s", "strength": "m³/s²", "softening": "m",
     "Stripes.count": "bands", "squares": "per uv unit",
+    "soft": "m", "Bloom.threshold": "linear light", "Bloom.strength": "× light above", "Bloom.radius": "× height",
+    "Orbit.radius": "m", "Orbit.height": "m", "Orbit.period": "s", "Orbit.phase": "deg",
+    "Flipbook.fps": "frames/s",
 }
 
 
