@@ -92,6 +92,14 @@ class SelfCollisionStage:
         # 2 x 2 x 2 cubes nearest x, 8 lookups instead of 27 with cubes one thickness wide.
         self.grid = HashGrid(self.count, 2.0 * self.cell, self.member)
         self.has_springs = stage.has_springs
+        if self.has_springs:
+            # Each node's spring neighbours, sorted: a direct scan that stops past j.
+            pairs = np.unique(np.concatenate([stage.springs_np, stage.springs_np[:, ::-1]]), axis=0)
+            start = np.searchsorted(pairs[:, 0], np.arange(self.count + 1)).astype(np.int32)
+            self.neighbour_start = fields.scalar(ti.i32, self.count + 1)
+            self.neighbour = fields.scalar(ti.i32, len(pairs))
+            fields.fill(self.neighbour_start, start)
+            fields.fill(self.neighbour, pairs[:, 1].astype(np.int32))
         self.member_count = int((thickness > 0).sum())
 
     def stage_name(self) -> str:
@@ -107,11 +115,11 @@ class SelfCollisionStage:
         """Whether a spring joins nodes i and j."""
         found = 0
         if ti.static(self.has_springs):
-            s = self.stage
-            for k in range(s.node_spring_start[i], s.node_spring_start[i + 1]):
-                ends = s.spring_ends[s.node_spring[k]]
-                if ends[0] == j or ends[1] == j:
-                    found = 1
+            for k in range(self.neighbour_start[i], self.neighbour_start[i + 1]):
+                other = self.neighbour[k]
+                if other >= j:
+                    found = ti.i32(other == j)
+                    break
         return found
 
     @ti.func
