@@ -171,9 +171,13 @@ def test_missing_and_binary_files(tmp_path):
         load_obj(tmp_path / "b.obj")
 
 
-def test_degenerate_meshes_are_refused():
+def test_degenerate_meshes_are_refused(tmp_path):
     with pytest.raises(engine.EmberError, match="zero total area"):
         MeshSurface(np.zeros((3, 3)), np.array([[0, 1, 2]]))
+    flat = tmp_path / "flat.obj"
+    flat.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")  # collinear: no area
+    with pytest.raises(engine.EmberError, match=f"^{flat}: MeshSurface has zero total area"):
+        MeshSurface.from_obj(flat)
 
 
 def test_every_asset_is_shipped_as_package_data():

@@ -200,7 +200,10 @@ class MeshSurface:
         mesh = load_obj(path)
         scale = checks.positive("MeshSurface.from_obj scale", scale)
         offset = np.asarray(checks.vec3("MeshSurface.from_obj offset", offset))
-        return cls(mesh.vertices * scale + offset, mesh.triangles)
+        try:
+            return cls(mesh.vertices * scale + offset, mesh.triangles)
+        except EmberError as error:
+            raise EmberError(f"{path}: {error}") from None
 
     def triangle_areas(self) -> np.ndarray:
         """(T,) float64, m²."""
