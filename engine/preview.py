@@ -141,6 +141,8 @@ def run(job: PreviewJob, limit: int | None = None) -> int:
                 world.step()
                 image = world.render()
             gui.set_image(to_gui(image))
+            if paused:
+                gui.text("paused", pos=(0.02, 0.97), font_size=16, color=0xDDDDDD)
             gui.show()
             shown += 1
             if limit is not None and shown >= limit:

@@ -80,10 +80,26 @@ def test_a_real_window_plays_under_xvfb(tmp_path):
         script = ("import sys; from engine.cli import _parser; from engine.preview import prepare, run; "
                   "job = prepare(_parser().parse_args(['preview', 'fountain', '--size', '160x90', '--frames', '4', "
                   "'--arch', 'cpu'])); sys.exit(run(job, limit=10))")
-        result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
-                                env={**without_display(), "DISPLAY": display})
+        env = {**without_display(), "DISPLAY": display}
+        result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
         assert result.returncode == 0, result.stderr
         assert "previewing fountain at 160x90" in result.stdout
+        # The keys, pressed by script: pause, resume, start over, and escape, which alone ends this one.
+        keys = ("import sys, taichi as ti; from engine.cli import main\n"
+                "presses = {2: ti.GUI.SPACE, 5: ti.GUI.SPACE, 7: 'r', 9: ti.GUI.ESCAPE}\n"
+                "calls = [0]\n"
+                "def get_events(self, *kinds):\n"
+                "    calls[0] += 1\n"
+                "    key = presses.get(calls[0])\n"
+                "    if key is not None:\n"
+                "        event = ti.GUI.Event(); event.key = key; event.type = ti.GUI.PRESS\n"
+                "        yield event\n"
+                "ti.GUI.get_events = get_events\n"
+                "code = main(['preview', 'fountain', '--size', '160x90', '--arch', 'cpu'])\n"
+                "print('calls', calls[0]); sys.exit(code)\n")
+        result = subprocess.run([sys.executable, "-c", keys], capture_output=True, text=True, timeout=300, env=env)
+        assert result.returncode == 0, result.stderr
+        assert "calls 9" in result.stdout, "escape quit at once"
     finally:
         server.terminate()
         server.wait(timeout=10)
