@@ -58,6 +58,19 @@ def prepare_scene(source, overrides: Mapping | None = None, fps: float | None = 
     return resolve_substeps(scene, integrator or "symplectic-euler", substeps)
 
 
+def renders_transparent() -> bool:
+    """Whether :meth:`World.render` takes ``transparent=True`` (RGBA without the background)."""
+    import inspect
+
+    from .build import World
+
+    return "transparent" in inspect.signature(World.render).parameters
+
+
+#: The one line for a transparent render where the renderer cannot make one.
+NO_TRANSPARENCY = "transparent frames need World.render(transparent=True), which this renderer lacks"
+
+
 def _check_count(count) -> None:
     if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 1:
         raise EmberError(f"count must be a whole number of frames, at least 1, got {count!r}")
@@ -95,6 +108,8 @@ def frames(source, count: int | None = None, size: tuple[int, int] = (640, 360),
     """
     from .build import World, build
 
+    if transparent and not renders_transparent():
+        raise EmberError(NO_TRANSPARENCY)
     if isinstance(source, World):
         given = [name for name, value, default in (("size", size, (640, 360)), ("seed", seed, None),
                                                     ("integrator", integrator, None),

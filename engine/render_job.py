@@ -157,6 +157,11 @@ def _format_problems(args, name: str, frames: int, width: int | None, height: in
         if args.checkpoint_every is not None:
             problems.append(f"--checkpoint-every keeps checkpoints to resume a PNG sequence; --format {name} "
                             "cannot be resumed")
+    if transparent:
+        from .playback import NO_TRANSPARENCY, renders_transparent
+
+        if not renders_transparent():
+            problems.append(f"--transparent: {NO_TRANSPARENCY}")
     if transparent and not spec.alpha:
         why = " (GIF has only on-off transparency, which would cut glows to hard edges)" if name == "gif" else ""
         problems.append(f"--transparent needs an alpha channel, which {name} lacks{why}; "
