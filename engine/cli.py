@@ -68,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default="renders/report", help="output folder (default renders/report)")
     report.add_argument("--quick", action="store_true", help="fewer repeats and shorter drift runs (about a minute)")
     report.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    bench = commands.add_parser("bench", help="frame budgets: series and presets against NumPy in the same run")
+    bench.add_argument("--quick", action="store_true", help="smaller sizes and fewer repeats (well under a minute)")
+    bench.add_argument("--json", metavar="FILE", help="also write every figure to FILE as JSON")
+    bench.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     render = commands.add_parser("render", help="render a preset to PNG frames")
     render.add_argument("preset", help="a preset name (see `ember list`) or a path to an effect .py file")
     render.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
@@ -190,6 +194,28 @@ def _report(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    import json
+
+    from . import runtime
+
+    target = Path(args.json) if args.json else None
+    if target is not None:
+        check_output_dir(target.parent if str(target.parent) else Path("."))
+        if target.is_dir():
+            raise EmberError(f"--json {target} is a folder; give a file name")
+    runtime.init("cpu", threads=args.threads)
+    from bench.suite import run, table
+
+    result = run(quick=args.quick, log=lambda line: print(f"measuring {line}", file=sys.stderr))
+    print(table(result))
+    if target is not None:
+        temporary = target.with_name(target.name + ".tmp")
+        temporary.write_text(json.dumps(result, indent=1))
+        os.replace(temporary, target)
+    return 0
+
+
 def _render(args) -> int:
     from .render_job import execute, prepare
 
@@ -210,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
             from .discovery import use_search_dirs
 
             use_search_dirs(args.effects)
-        handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report,
+        handler = {"list": lambda a: _list(), "show": _show, "render": _render, "report": _report, "bench": _bench,
                    "preview": _preview, "new": _new}[args.command]
         return handler(args)
     except EmberError as error:

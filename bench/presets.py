@@ -1,0 +1,88 @@
+"""Every preset ``ember list`` shows: frames per second, simulate and render ms, live particles, bytes.
+
+Each preset is built at the benchmark size and run for its frames; the
+medians leave out the first frames (compilation). The fireworks are also
+run as a bench variant with 50k and more live particles at 1280 × 720
+(more rockets, a larger pool: :data:`FIREWORKS_50K`), timed per frame once
+the count is reached, then written with ``render_sequence`` to measure
+PNG frames per second with encoding overlapped.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+
+import taichi as ti
+
+import engine
+from engine.discovery import load_scene, preset_names
+from engine.params import apply_overrides
+from engine.run import render_sequence
+
+#: The bench variant of the fireworks: four rockets a second into a 200k pool.
+FIREWORKS_50K = {"capacity": 200_000, "emitters.launcher.rate": 4.0}
+LIVE_TARGET = 50_000
+
+
+def time_frames(world, frames: int, skip: int) -> dict:
+    """Step and render ``frames`` frames; medians over all but the first ``skip``."""
+    simulate, render, peak = [], [], 0
+    for index in range(frames):
+        t0 = time.perf_counter()
+        world.step()
+        ti.sync()
+        t1 = time.perf_counter()
+        world.render()
+        t2 = time.perf_counter()
+        if index >= skip:
+            simulate.append(t1 - t0)
+            render.append(t2 - t1)
+        peak = max(peak, world.pool.alive_count())
+    sim_ms, render_ms = 1e3 * statistics.median(simulate), 1e3 * statistics.median(render)
+    return {"simulate_ms": sim_ms, "render_ms": render_ms, "fps": 1e3 / (sim_ms + render_ms), "peak_live": peak,
+            "live": world.pool.alive_count(), "bytes_per_particle": world.pool.bytes_per_particle,
+            "pool_mib": world.pool.bytes_per_particle * world.scene.capacity / 2**20, "frames": frames - skip}
+
+
+def run_presets(width: int, height: int, frames: int, skip: int, timed=None) -> dict:
+    """Every preset: built (its pool's bytes), and timed over ``frames`` frames if its name is
+    in ``timed`` (``None``: all). Building compiles almost nothing; the first frame compiles."""
+    out = {}
+    for name in preset_names():
+        try:
+            world = engine.build(load_scene(name), width, height)
+            entry = {"width": width, "height": height, "bytes_per_particle": world.pool.bytes_per_particle,
+                     "capacity": world.scene.capacity,
+                     "pool_mib": world.pool.bytes_per_particle * world.scene.capacity / 2**20,
+                     "attributes": sorted(world.pool.attributes)}
+            if timed is None or name in timed:
+                entry.update(time_frames(world, frames, skip))
+        except Exception as error:  # noqa: BLE001 - one broken preset is reported; the others still run
+            lines = str(error).strip().splitlines() or [""]
+            out[name] = {"width": width, "height": height, "error": f"{type(error).__name__}: {lines[-1]}"}
+            continue
+        out[name] = entry
+        del world
+    return out
+
+
+def run_fireworks_50k(width: int, height: int, frames: int, warmup_limit: int, write_frames: int) -> dict:
+    """The 50k variant: frames until ``LIVE_TARGET`` live (at most ``warmup_limit``), then
+    ``frames`` timed frames, then ``write_frames`` PNGs through ``render_sequence``."""
+    world = engine.build(apply_overrides(load_scene("fireworks"), FIREWORKS_50K), width, height)
+    warm = 0
+    while world.pool.alive_count() < LIVE_TARGET and warm < warmup_limit:
+        world.step()
+        warm += 1
+    world.render()
+    result = {"width": width, "height": height, "overrides": FIREWORKS_50K, "warmup_frames": warm,
+              **time_frames(world, frames, 0)}
+    with tempfile.TemporaryDirectory(prefix="ember-bench-frames-") as folder:
+        summary = render_sequence(world, write_frames, folder, progress=False)
+    result["written_fps"] = summary.frames / summary.wall_seconds
+    result["written_frames"] = summary.frames
+    result["written_live"] = world.pool.alive_count()
+    result["sim_plus_render_ms"] = result["simulate_ms"] + result["render_ms"]
+    return result

@@ -1,0 +1,202 @@
+"""The whole benchmark: every series, the presets, compile times, the table and the JSON.
+
+:func:`run` returns one dict (written as JSON by ``ember bench --json``);
+:func:`table` turns it into the Markdown the command prints.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from . import ballistic, cloth, compile_times, first_frame, presets, splatting
+from .measure import Effort, copy_bandwidth, scaling_exponent
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one run measures."""
+
+    ballistic_sizes: tuple
+    cloth_sides: tuple
+    splat_sizes: tuple
+    effort: Effort
+    width: int
+    height: int
+    preset_size: tuple
+    preset_frames: int
+    fireworks_frames: int
+    fireworks_warmup: int
+    written_frames: int
+    compile_names: tuple
+    bandwidth_mb: int
+    first_frame_size: str
+    timed_presets: tuple | None  # None: every preset
+    fireworks_size: tuple
+
+
+FULL = Plan(ballistic_sizes=(10_000, 100_000, 1_000_000), cloth_sides=(32, 64, 128),
+            splat_sizes=(10_000, 100_000, 1_000_000), effort=Effort(3, 9), width=1280, height=720,
+            preset_size=(1280, 720), preset_frames=60, fireworks_frames=30, fireworks_warmup=400,
+            written_frames=60, compile_names=("ballistic", "cloth", "splatting", "fireworks", "fountain"),
+            bandwidth_mb=400, first_frame_size="1280x720", timed_presets=None, fireworks_size=(1280, 720))
+QUICK = Plan(ballistic_sizes=(10_000, 100_000), cloth_sides=(32, 64), splat_sizes=(10_000, 100_000),
+             effort=Effort(1, 3), width=640, height=360, preset_size=(320, 180), preset_frames=6,
+             fireworks_frames=4, fireworks_warmup=20, written_frames=6, compile_names=("ballistic",),
+             bandwidth_mb=100, first_frame_size="320x180", timed_presets=("fireworks",),
+             fireworks_size=(320, 180))
+
+#: Targets as (series, key, minimum ratio, where).
+SPEEDUP_TARGETS = {"ballistic": 5.0, "cloth": 3.0, "splatting": 10.0}
+
+
+def machine() -> dict:
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(), "python": platform.python_version(), "taichi": ".".join(map(str, ti.__version__)),
+            "numpy": np.__version__, "arch": ti.lang.impl.current_cfg().arch.name,
+            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def run(quick: bool = False, log=print) -> dict:
+    """Measure everything; ``engine.init`` must have run. ``log`` gets a line per step."""
+    plan = QUICK if quick else FULL
+    started = time.perf_counter()
+    say = log
+    log = lambda line: say(f"[{time.perf_counter() - started:6.1f} s] {line}")  # noqa: E731
+    result = {"quick": quick, "machine": machine()}
+    log(f"copy bandwidth ({plan.bandwidth_mb} MB)")
+    bandwidth = copy_bandwidth(plan.bandwidth_mb)
+    result["copy_bandwidth_gb_s"] = bandwidth / 1e9
+    series = {}
+    for name, module, sizes in (("ballistic", ballistic, plan.ballistic_sizes), ("cloth", cloth, plan.cloth_sides),
+                                ("splatting", splatting, plan.splat_sizes)):
+        rows = []
+        for size in sizes:
+            log(f"{name} {size}")
+            rows.append(module.run(size, plan.effort, plan.width, plan.height))
+        key = "splat_ms" if name == "splatting" else "simulate_ms"
+        series[name] = {"rows": rows, "scaling_exponent": scaling_exponent([r["n"] for r in rows],
+                                                                          [r[key] for r in rows]),
+                        "timed": key}
+    for row in series["ballistic"]["rows"]:
+        bound_ms = 1e3 * row["n"] * row["bytes_moved_per_particle_step"] / bandwidth
+        row["bandwidth_bound_ms"] = bound_ms
+        row["bandwidth_fraction"] = bound_ms / row["update_ms"]
+        row["gb_s"] = row["n"] * row["bytes_moved_per_particle_step"] / (1e-3 * row["update_ms"]) / 1e9
+    result["series"] = series
+    log("presets")
+    result["presets"] = presets.run_presets(*plan.preset_size, plan.preset_frames, skip=3 if not quick else 2,
+                                            timed=plan.timed_presets)
+    log("fireworks, 50k live")
+    result["fireworks_50k"] = presets.run_fireworks_50k(*plan.fireworks_size, plan.fireworks_frames,
+                                                        plan.fireworks_warmup, plan.written_frames)
+    log("compile times (fresh processes)")
+    result["compile"] = compile_times.measure(list(plan.compile_names), plan.width, plan.height)
+    for name, s in series.items():
+        s["compile"] = result["compile"].get(name)
+    for name, p in result["presets"].items():
+        p["compile"] = result["compile"].get(name)
+    log("first PNG on disk")
+    result["first_png"] = first_frame.measure("fireworks", plan.first_frame_size, fresh_cache=not quick)
+    result["agreement_ok"] = all(r["agreement"]["ok"] for s in series.values() for r in s["rows"])
+    result["targets"] = targets(result)
+    return result
+
+
+def targets(result: dict) -> list[dict]:
+    """Each target of the frame budget with its measured figure and whether it is met."""
+    out = []
+    for name, minimum in SPEEDUP_TARGETS.items():
+        rows = result["series"][name]["rows"]
+        if name == "cloth":
+            rows = [r for r in rows if r["side"] >= 64]
+        elif name == "splatting":
+            rows = [r for r in rows if r["n"] >= 100_000]
+        for r in rows:
+            out.append({"target": f"{name} {r['n']:g}: >= {minimum:g}x NumPy", "measured": r["speedup_vs_numpy"],
+                        "met": r["speedup_vs_numpy"] >= minimum})
+    for r in result["series"]["ballistic"]["rows"]:
+        if r["n"] >= 1_000_000:
+            ratio = r["update_ms"] / r["bandwidth_bound_ms"]
+            out.append({"target": "ballistic 1e6: within 1.2x of the bandwidth bound", "measured": ratio,
+                        "met": ratio <= 1.2})
+    fw = result["fireworks_50k"]
+    out.append({"target": f"fireworks {fw['width']}x{fw['height']}, >= 50k live: simulate + render <= 16 ms",
+                "measured": fw["sim_plus_render_ms"], "live": fw["live"],
+                "met": fw["sim_plus_render_ms"] <= 16.0 and fw["live"] >= presets.LIVE_TARGET})
+    out.append({"target": "ember render writes >= 20 frames/s at that size", "measured": fw["written_fps"],
+                "met": fw["written_fps"] >= 20.0})
+    first = result["first_png"]
+    out.append({"target": f"first PNG on disk <= 3 s with a warm cache ({first['size']})",
+                "measured": first["warm_cache_s"], "met": bool(first["warm_cache_s"] <= 3.0)})
+    return out
+
+
+def table(result: dict) -> str:
+    """The Markdown tables ``ember bench`` prints."""
+    m = result["machine"]
+    lines = [f"Machine: {m['cpus']} CPUs ({m['processor']}), {m['platform']}, Python {m['python']}, "
+             f"Taichi {m['taichi']} ({m['arch']}), NumPy {m['numpy']}; {m['date']}"
+             + (" (--quick)" if result["quick"] else ""),
+             f"Copy bandwidth: {result['copy_bandwidth_gb_s']:.1f} GB/s (read + write)", ""]
+    compile_s = result["compile"]
+    lines += ["| series | N | simulate ms | render ms | NumPy ms | × NumPy | particle-steps/s | bytes/particle "
+              "| agrees (max error) |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, s in result["series"].items():
+        for r in s["rows"]:
+            sim = f"{r['splat_ms']:.2f} (splat)" if name == "splatting" else f"{r['simulate_ms']:.2f}"
+            steps = f"{r['sprites_per_s']:.3g} sprites/s" if name == "splatting" else f"{r['particle_steps_per_s']:.3g}"
+            label = f"{r['side']}²" if name == "cloth" else f"{r['n']:.0e}".replace("+0", "")
+            a = r["agreement"]
+            lines.append(f"| {name} | {label} | {sim} | {r['render_ms']:.2f} | {r['numpy_ms']:.2f} | "
+                         f"{r['speedup_vs_numpy']:.1f} | {steps} | {r['bytes_per_particle']} | "
+                         f"{'yes' if a['ok'] else 'NO'} ({a['max_error']:.1e} ≤ {a['tolerance']:.0e}) |")
+    lines += ["", "| series | time ∝ N^p | compile cold s | compile warm s |", "|---|---|---|---|"]
+    for name, s in result["series"].items():
+        c = compile_s.get(name)
+        cold = f"{c['cold_s']:.2f}" if c else "–"
+        warm = f"{c['warm_s']:.2f}" if c else "–"
+        lines.append(f"| {name} | {s['scaling_exponent']:.2f} | {cold} | {warm} |")
+    lines += ["", "| ballistic N | update ms | bandwidth bound ms | GB/s | share of copy bandwidth |",
+              "|---|---|---|---|---|"]
+    for r in result["series"]["ballistic"]["rows"]:
+        lines.append(f"| {r['n']:.0e} | {r['update_ms']:.2f} | {r['bandwidth_bound_ms']:.2f} | {r['gb_s']:.1f} | "
+                     f"{100 * r['bandwidth_fraction']:.0f} % |".replace("+0", ""))
+    lines += ["", "| preset | size | fps | simulate ms | render ms | peak live | bytes/particle | pool MiB "
+              "| compile cold s | warm s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, p in result["presets"].items():
+        if "error" in p:
+            lines.append(f"| {name} | {p['width']}x{p['height']} | error: {p['error']} | | | | | | | |")
+            continue
+        if "fps" not in p:
+            lines.append(f"| {name} | {p['width']}x{p['height']} | (built, not timed) | | | | "
+                         f"{p['bytes_per_particle']} | {p['pool_mib']:.1f} | | |")
+            continue
+        c = compile_s.get(name)
+        cold = f"{c['cold_s']:.2f}" if c else "–"
+        warm = f"{c['warm_s']:.2f}" if c else "–"
+        lines.append(f"| {name} | {p['width']}x{p['height']} | {p['fps']:.0f} | {p['simulate_ms']:.2f} | "
+                     f"{p['render_ms']:.2f} | {p['peak_live']} | {p['bytes_per_particle']} | {p['pool_mib']:.1f} | "
+                     f"{cold} | {warm} |")
+    fw = result["fireworks_50k"]
+    lines.append(f"| fireworks, 50k variant | {fw['width']}x{fw['height']} | {fw['fps']:.0f} | "
+                 f"{fw['simulate_ms']:.2f} | {fw['render_ms']:.2f} | {fw['peak_live']} | {fw['bytes_per_particle']} | "
+                 f"{fw['pool_mib']:.1f} | – | – |")
+    lines += ["", "| target | measured | met |", "|---|---|---|"]
+    for t in result["targets"]:
+        lines.append(f"| {t['target']} | {t['measured']:.2f} | {'yes' if t['met'] else 'no'} |")
+    first = result["first_png"]
+    lines.append("")
+    lines.append(f"`ember render` writes {fw['written_fps']:.1f} frames/s with PNG encoding overlapped "
+                 f"({fw['written_frames']} frames, {fw['written_live']} live at the end); first PNG on disk after "
+                 f"{first['warm_cache_s']:.2f} s with a warm cache"
+                 + (f", {first['cold_cache_s']:.2f} s cold" if first["cold_cache_s"] is not None else
+                    " (the user's cache, as this machine left it)")
+                 + f" ({first['size']}). Startup (import + ti.init) {compile_s['startup']['warm_s']:.2f} s.")
+    return "\n".join(lines)

@@ -1,0 +1,154 @@
+"""``ember bench``: it runs, its NumPy counterparts agree with the engine, its JSON has every figure.
+
+No timing is asserted: the machine is shared and noisy. What can fail here
+is a counterpart that no longer does the engine's work (the comparison
+breaks its stated tolerance), a missing field, or a crash.
+"""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import engine
+from bench import ballistic, cloth, splatting
+from bench.measure import scaling_exponent
+from engine.discovery import preset_names
+from engine.render.output import FrameWriter, encode_png, frame_path
+
+ROOT = Path(__file__).resolve().parent.parent
+ROW_FIELDS = {"n", "simulate_ms", "render_ms", "numpy_ms", "speedup_vs_numpy", "particle_steps_per_s",
+              "bytes_per_particle", "agreement", "live"}
+PRESET_FIELDS = {"fps", "simulate_ms", "render_ms", "live", "peak_live", "bytes_per_particle", "compile"}
+
+
+@pytest.fixture(scope="module")
+def quick_result(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "bench.json"
+    result = subprocess.run([sys.executable, "-m", "engine", "bench", "--quick", "--json", str(out)],
+                            capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return json.loads(out.read_text()), result.stdout
+
+
+def test_quick_bench_runs_and_prints_the_table(quick_result):
+    data, stdout = quick_result
+    assert data["quick"] is True
+    assert "| series | N | simulate ms" in stdout and "Copy bandwidth" in stdout
+
+
+def test_every_numpy_comparison_agrees_within_its_tolerance(quick_result):
+    data, _ = quick_result
+    rows = [r for s in data["series"].values() for r in s["rows"]]
+    assert len(rows) >= 6
+    for row in rows:
+        a = row["agreement"]
+        # Each tolerance is justified where it is defined (bench/ballistic.py, cloth.py, splatting.py).
+        assert a["max_error"] <= a["tolerance"], (row["n"], a)
+        assert a["ok"] and a["why"]
+    assert data["agreement_ok"] is True
+
+
+def test_json_has_every_figure(quick_result):
+    data, _ = quick_result
+    assert data["copy_bandwidth_gb_s"] > 0
+    assert {"platform", "cpus", "taichi", "numpy", "date"} <= set(data["machine"])
+    assert set(data["series"]) == {"ballistic", "cloth", "splatting"}
+    for name, series in data["series"].items():
+        assert np.isfinite(series["scaling_exponent"]), name
+        assert "compile" in series
+        for row in series["rows"]:
+            assert ROW_FIELDS <= set(row), (name, ROW_FIELDS - set(row))
+            assert row["bytes_per_particle"] > 0 and row["numpy_ms"] > 0
+    for row in data["series"]["ballistic"]["rows"]:
+        assert {"update_ms", "bandwidth_bound_ms", "bandwidth_fraction", "gb_s"} <= set(row)
+    assert {"splat_ms", "resolve_ms", "image_copy_ms"} <= set(data["series"]["splatting"]["rows"][0])
+    assert data["series"]["ballistic"]["compile"]["cold_s"] > 0
+    assert data["series"]["ballistic"]["compile"]["warm_s"] > 0
+    assert set(data["presets"]) == set(preset_names())
+    for name, preset in data["presets"].items():
+        assert "error" not in preset, (name, preset.get("error"))
+        assert preset["bytes_per_particle"] > 0 and preset["attributes"], name
+    # --quick times the fireworks only; the full run times every preset.
+    assert PRESET_FIELDS <= set(data["presets"]["fireworks"]), PRESET_FIELDS - set(data["presets"]["fireworks"])
+    fireworks = data["fireworks_50k"]
+    assert {"simulate_ms", "render_ms", "live", "written_fps", "sim_plus_render_ms"} <= set(fireworks)
+    assert data["first_png"]["warm_cache_s"] > 0
+    assert all({"target", "measured", "met"} <= set(t) for t in data["targets"])
+
+
+# -- the counterparts in this process, at small sizes -------------------------------
+
+
+def test_ballistic_numpy_step_matches_the_engine():
+    world = engine.build(ballistic.scene(3000), 64, 36)
+    world.step()
+    agreement = ballistic.check(world)
+    # Tolerance: a few float32 roundings per operation (see ballistic.TOLERANCE).
+    assert agreement.max_error <= agreement.tolerance, agreement
+    # The check must have had contacts to compare, or the plane would go untested.
+    assert int(re.search(r"\((\d+) met the plane", agreement.quantity).group(1)) > 0
+
+
+def test_ballistic_pool_holds_only_position_velocity_and_mass():
+    world = engine.build(ballistic.scene(100), 64, 36)
+    assert set(world.pool.attributes) == {"position", "velocity", "mass"}
+    # 3 + 3 + 1 float32, the slot state (u8) and the free-stack entry (i32).
+    assert world.pool.bytes_per_particle == 12 + 12 + 4 + 1 + 4
+
+
+def test_cloth_numpy_frame_matches_the_engine():
+    world = engine.build(cloth.scene(12), 64, 36)
+    for _ in range(4):
+        world.step()
+    agreement = cloth.check(world)
+    # Tolerance: float32 state through 16 stiff substeps (see cloth.TOLERANCE).
+    assert agreement.max_error <= agreement.tolerance, agreement
+
+
+def test_splatting_numpy_matches_the_engine():
+    world = engine.build(splatting.scene(2000, 160, 90), 160, 90)
+    world.step()
+    agreement = splatting.check(world)
+    # Tolerance: an ulp of the perspective divide and single fixed-point units (see splatting.TOLERANCE).
+    assert agreement.max_error <= agreement.tolerance, agreement
+
+
+def test_scaling_exponent_recovers_a_power_law():
+    sizes = np.array([1e4, 1e5, 1e6])
+    assert scaling_exponent(sizes, 3e-9 * sizes**1.0) == pytest.approx(1.0, abs=1e-9)
+    assert scaling_exponent(sizes, 1e-12 * sizes**2) == pytest.approx(2.0, abs=1e-9)
+
+
+# -- PNG output ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_png_encoder_round_trips_through_pillow(tmp_path, channels):
+    image = np.random.default_rng(channels).integers(0, 256, (37, 53, channels), dtype=np.uint8)
+    path = tmp_path / "frame.png"
+    path.write_bytes(encode_png(image))
+    decoded = Image.open(path)
+    assert decoded.mode == ("RGB" if channels == 3 else "RGBA")
+    assert np.array_equal(np.asarray(decoded), image)
+
+
+def test_frame_writer_bytes_do_not_depend_on_encoder_threads(tmp_path):
+    rng = np.random.default_rng(5)
+    frames = [rng.integers(0, 40, (90, 160, 3), dtype=np.uint8) for _ in range(6)]
+    written = {}
+    for threads in (1, 3):
+        folder = tmp_path / str(threads)
+        folder.mkdir()
+        with FrameWriter(folder, threads=threads) as writer:
+            for index, image in enumerate(frames):
+                writer.put(index, image)
+        assert writer.written == len(frames)
+        written[threads] = [frame_path(folder, k).read_bytes() for k in range(len(frames))]
+        assert not list(folder.glob("*.tmp"))
+    assert written[1] == written[3]
