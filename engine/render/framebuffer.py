@@ -45,6 +45,33 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1.0 / 2.4) - 0.055)
 
 
+def aces_filmic_numpy(x: np.ndarray) -> np.ndarray:
+    """:func:`aces_filmic` on the host."""
+    x = 0.6 * np.asarray(x, dtype=np.float64)
+    return np.clip((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+# The whole display transform of one channel, exposed light -> 8-bit level
+# (ACES, then sRGB, times 255), is one smooth 1-D function, so the resolve
+# reads it from a table instead of computing it: two divisions and three
+# table reads a pixel become one read. The table is indexed by the bits of
+# the float32 input, TONE_SHIFT bits dropped: 2^(23 - TONE_SHIFT) entries per
+# octave from 2^-14 to 2^6, log-spaced like the eye's sensitivity and found
+# with integer operations only (the mantissa is linear in x within an octave,
+# so interpolating on the dropped bits interpolates linearly in x).
+TONE_SHIFT = 13
+TONE_LOW = 113 << 23  # float32 bits of 2^-14 (6.1e-5: below a hundredth of a level)
+TONE_HIGH = 133 << 23  # 2^6: ACES is within 0.1 level of white beyond
+TONE_SIZE = (TONE_HIGH - TONE_LOW) >> TONE_SHIFT
+TONE_LOWEST = 2.0 ** -14
+
+
+def tone_table() -> np.ndarray:
+    """(TONE_SIZE + 1,) float32 output levels at the table's inputs."""
+    bits = (TONE_LOW + (np.arange(TONE_SIZE + 1, dtype=np.int64) << TONE_SHIFT)).astype(np.uint32)
+    return (255.0 * srgb_encode(aces_filmic_numpy(bits.view(np.float32)))).astype(np.float32)
+
+
 @ti.data_oriented
 class Framebuffer:
     """``height`` × ``width`` pixels; row 0 is the top of the image.
@@ -78,6 +105,8 @@ class Framebuffer:
         self.srgb_table = fields.scalar(ti.f32, SRGB_TABLE_SIZE + 1)
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
         fields.fill(self.srgb_table, (255.0 * srgb_encode(grid)).astype(np.float32))
+        self.tone = fields.scalar(ti.f32, TONE_SIZE + 1)
+        fields.fill(self.tone, tone_table())
 
     @staticmethod
     def bytes_per_pixel(geometry: bool, over: bool) -> int:
@@ -134,6 +163,21 @@ class Framebuffer:
             out[k] = self.srgb_table[i] * (1.0 - f) + self.srgb_table[i + 1] * f
         return out
 
+    @ti.func
+    def _display(self, light: vec3) -> vec3:
+        """Exposed linear light to 8-bit sRGB levels through the ACES + sRGB table."""
+        out = vec3(0.0)
+        for k in ti.static(range(3)):
+            x = ti.max(light[k], 0.0)
+            if x < TONE_LOWEST:
+                out[k] = self.tone[0] * (x / TONE_LOWEST)  # the curve is linear down there
+            else:
+                bits = ti.min(ti.bit_cast(x, ti.i32), TONE_HIGH) - TONE_LOW
+                i = bits >> TONE_SHIFT
+                f = ti.cast(bits & ((1 << TONE_SHIFT) - 1), ti.f32) * (1.0 / (1 << TONE_SHIFT))
+                out[k] = self.tone[i] * (1.0 - f) + self.tone[ti.min(i + 1, TONE_SIZE)] * f
+        return out
+
     def resolve(self, bottom, top, exposure: float, transparent: bool = False) -> None:
         """Tone-map every layer over a vertical background gradient (``bottom`` to ``top``), then clear.
 
@@ -168,7 +212,7 @@ class Framebuffer:
             else:
                 t = 1.0 - (ti.f32(y) + 0.5) / self.height
                 background = bottom + (top - bottom) * t
-                levels = self._encode(aces_filmic((light + background * through) * exposure + glow))
+                levels = self._display((light + background * through) * exposure + glow)
             # Dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding.
             noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
             self.image[y, x] = ti.cast(ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0), ti.u8)
