@@ -46,9 +46,9 @@ def scene() -> Scene:
         "glow",
         lifespan=Uniform(0.15, 0.35),
         mass=FLECK_MASS,
-        color=(1.0, 0.55, 0.25),
+        color=(1.0, 0.62, 0.3),
         size=0.024,
-        look=Sprite(intensity=0.35, fade=1.0),
+        look=Sprite(intensity=0.7, fade=1.0),
         collides=False,
     )
     spark = ParticleKind(

@@ -2,7 +2,7 @@
 
 from engine import (Camera, Directional, Drag, Emitter, Gaussian, InCone, KillBox, ParticleKind, Plane, Point,
                     Scene, Spawn, Streak, Uniform)
-from engine.render.curves import Gradient
+from engine.render.curves import Curve, Gradient
 from engine.render.looks import Checker, Floor, Light
 
 #: A 0.3 mm steel fleck: mass ρ (4/3) π r³ with ρ = 7800 kg/m³, cross-section π r².
@@ -10,8 +10,10 @@ SPARK_MASS = 7800.0 * 4.0 / 3.0 * 3.14159 * 0.0003**3
 SPARK_DRAG = Drag(coefficient=0.47, area=3.14159 * 0.0003**2)
 
 #: White-hot to orange to a dull red as a spark cools (linear RGB, HDR).
-COOLING = Gradient(((0.0, (3.0, 2.6, 2.0)), (0.12, (2.6, 1.3, 0.4)), (0.6, (1.3, 0.35, 0.06)),
+COOLING = Gradient(((0.0, (2.2, 1.9, 1.4)), (0.12, (2.4, 1.2, 0.38)), (0.6, (1.3, 0.35, 0.06)),
                     (1.0, (0.45, 0.06, 0.01))))
+
+LEAVING = Curve(((0.0, 0.12), (0.15, 1.0)))
 
 
 def scene() -> Scene:
@@ -25,7 +27,8 @@ def scene() -> Scene:
         # Each bounce breaks off two smaller, shorter-lived flecks.
         on_contact=(Spawn("fleck", count=2, velocity=Directional(InCone((0.0, 1.0, 0.0), 60.0), Uniform(0.5, 2.0)),
                           inherit=0.4),),
-        look=Streak(intensity=1.0, fade=0.6, color_over_life=COOLING),
+        # Dimmer for their first frames, where every streak starts at the wheel and they pile up.
+        look=Streak(intensity=1.0, fade=0.6, color_over_life=COOLING, opacity_over_life=LEAVING),
     )
     fleck = ParticleKind(
         "fleck",
@@ -40,8 +43,8 @@ def scene() -> Scene:
         "spark",
         shape=Point((0.7, 0.6, 0.0)),
         # The fan leaves the wheel's rim tangentially: down and away, spread over a cone.
-        velocity=Directional(InCone((-0.62, -0.72, -0.3), 16.0), Gaussian(8.0, 1.8)),
-        rate=900.0,
+        velocity=Directional(InCone((-0.62, -0.72, -0.3), 20.0), Gaussian(8.0, 1.8)),
+        rate=600.0,
         name="wheel",
     )
     return Scene(
