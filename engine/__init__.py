@@ -13,7 +13,7 @@ from .emit.orbit import OrbitingDisk
 from .errors import EmberError
 from .forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repeller, Vortex
 from .playback import frames
-from .render import Camera, Dot, Hidden, Sprite
+from .render import Bloom, Camera, CameraPath, Curve, Dot, Flipbook, Gradient, Hidden, Orbit, Sprite, Texture
 from .render.looks import Streak
 from .render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Stripes, Surface, Tube
 from .runtime import init
@@ -22,6 +22,7 @@ from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
 from .springs import Keyframes, Oscillation, Pin, SpringLayer, SpringNetwork, cloth_grid, grid_index, rope, soft_lattice
 
 __all__ = [
+    "Bloom", "CameraPath", "Curve", "Flipbook", "Gradient", "Orbit", "Texture",
     "CurlNoise", "Gravitation", "OrbitingDisk", "Repeller", "Vortex",
     "Air", "AlongNormal", "Attractor", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
     "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
