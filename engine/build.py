@@ -26,6 +26,7 @@ from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
 from .render.geometry import GeometryRenderer
+from .render.geometry import check_scene as check_geometry
 from .render.looks import Hidden, Mesh, Sprite, Streak
 from .render.sprites import KindLook, SpriteRenderer
 from .rng import StreamAllocator
@@ -104,6 +105,7 @@ class World:
         if integrator not in INTEGRATORS:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         check_build(scene, width, height, seed, ti.lang.impl.current_cfg().arch.name)
+        check_geometry(scene)
         self.scene = scene
         self.width, self.height = width, height
         self.frame_dt = 1.0 / scene.fps

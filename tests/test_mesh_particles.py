@@ -337,3 +337,6 @@ def test_too_many_mesh_triangles_for_the_primitive_ids_is_refused():
                   capacity=2_000_000, camera=CAMERA)
     with pytest.raises(EmberError, match="primitive ids"):
         engine.build(scene, 16, 16)
+    # Refused before any field was declared: the process can still build and run a world.
+    world = build([piece("cube", Mesh("cube"))], [at("cube", (0.0, 0.0, 0.0))])
+    assert covered(render(world)).any()

@@ -26,7 +26,7 @@ from .. import fields
 
 from ..pool import ParticlePool, SlotState
 from .framebuffer import Framebuffer
-from .instances import MeshInstances
+from .instances import MeshInstances, check_ids, triangles_per_slot
 from .looks import Checker, Mesh, Solid, Stripes, Surface, Tube
 
 vec3 = ti.math.vec3
@@ -36,9 +36,20 @@ vec2 = ti.math.vec2
 NEAR = 0.05
 #: An empty sample's key: farther than everything.
 EMPTY = 0xFFFFFFFFFFFFFFFF
+#: Slack [samples] added to each end of a triangle's row span, so that triangles
+#: sharing an edge leave no sample between them to rounding; overlaps are harmless
+#: (the nearer key wins).
+SPAN_SLACK = 1.0e-3
 #: The primitive id of the floor; balls count down from just below it.
 FLOOR = 0x7FFFFFFE
 BALL_BASE = 0x7FFFFF00
+
+
+def check_scene(scene) -> None:
+    """Refuse, before any field exists, a scene whose geometry would overflow the 32-bit primitive ids."""
+    triangles = sum(len(n.triangles) for n in scene.networks if isinstance(n.look, Surface))
+    segments = sum(len(n.segments) for n in scene.networks if isinstance(n.look, Tube))
+    check_ids(scene.capacity, triangles_per_slot(scene.kinds), BALL_BASE - len(scene.props) - triangles - segments)
 
 
 def _pattern_func(pattern):
@@ -143,6 +154,7 @@ class GeometryRenderer:
         if self.has_meshes:
             self.meshes = MeshInstances(pool, kinds, self.triangle_count + self.segment_count,
                                         BALL_BASE - len(self.balls), _pattern_func)
+        self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
         if floor is not None:
             self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
@@ -206,6 +218,9 @@ class GeometryRenderer:
     def rasterize(self, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
         """Fill the visibility buffer with the nearest primitive of every sample."""
         p = self.pool
+        if ti.static(self.orients_meshes):
+            for i in range(p.capacity):
+                self.meshes.orient(i)  # each mesh particle's rotation, once per frame
         for y, x in self.visibility:
             key = ti.u64(EMPTY)
             if ti.static(self.has_floor):
@@ -237,7 +252,7 @@ class GeometryRenderer:
             m = self.meshes
             # One parallel loop over every (slot, triangle) pair of the mesh kinds.
             for i, t in ti.ndrange(p.capacity, m.per_slot):
-                drawn, w0, w1, w2 = m.corners(i, t)
+                drawn, w0, w1, w2 = m.corners(i, t, eye)
                 if drawn:
                     self._fill_triangle(w0, w1, w2, m.first + i * m.per_slot + t, eye, right, up, forward, focal)
         if ti.static(self.has_segments):
@@ -266,21 +281,53 @@ class GeometryRenderer:
                                     ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
+    def _clip_span(self, a: vec2, b: vec2, sign: ti.f32, y: ti.f32, x_min: ti.f32, x_max: ti.f32):
+        """Narrow [x_min, x_max] on row ``y`` to where edge a -> b's function, times ``sign``, is >= 0."""
+        # edge(a, b, q) = (b.x - a.x)(q.y - a.y) - (b.y - a.y)(q.x - a.x) = slope · q.x + offset
+        slope = -(b.y - a.y) * sign
+        offset = ((b.x - a.x) * (y - a.y) + (b.y - a.y) * a.x) * sign
+        if slope > 0.0:
+            x_min = ti.max(x_min, -offset / slope)
+        elif slope < 0.0:
+            x_max = ti.min(x_max, -offset / slope)
+        elif offset < 0.0:
+            x_max = x_min - 1.0  # parallel to the row and outside it: empty
+        return x_min, x_max
+
+    @ti.func
     def _fill_triangle(self, w0: vec3, w1: vec3, w2: vec3, primitive: ti.i32, eye: vec3, right: vec3, up: vec3,
                        forward: vec3, focal: ti.f32):
-        """Rasterise a world-space triangle's bounding box into the visibility buffer."""
+        """Rasterise a world-space triangle into the visibility buffer, one span of samples per row.
+
+        A row's span is where all three edge functions are non-negative (Pineda,
+        "A Parallel Algorithm for Polygon Rasterization", SIGGRAPH 1988), so no
+        sample of the bounding box outside the triangle is visited. 1/z is
+        affine in screen space, which makes the depth perspective-correct.
+        """
         s0, z0 = self._project(w0, eye, right, up, forward, focal)
         s1, z1 = self._project(w1, eye, right, up, forward, focal)
         s2, z2 = self._project(w2, eye, right, up, forward, focal)
-        if z0 > NEAR and z1 > NEAR and z2 > NEAR:
+        area = self._edge(s0, s1, s2)
+        if z0 > NEAR and z1 > NEAR and z2 > NEAR and ti.abs(area) > 1e-12:
+            sign = 1.0 if area > 0.0 else -1.0
+            e1, e2 = s1 - s0, s2 - s0
+            d1, d2 = 1.0 / z1 - 1.0 / z0, 1.0 / z2 - 1.0 / z0
+            gradient = vec2(d1 * e2.y - d2 * e1.y, d2 * e1.x - d1 * e2.x) / area  # of 1/z over the screen
             lo = ti.max(ti.floor(ti.min(ti.min(s0, s1), s2)), 0.0)
             hi = ti.min(ti.ceil(ti.max(ti.max(s0, s1), s2)), vec2(self.width - 1, self.height - 1))
             for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
-                for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
-                    b, ok = self._barycentric(s0, s1, s2, vec2(px + 0.5, py + 0.5))
-                    if ok and b.min() >= 0.0:
-                        depth = 1.0 / (b[0] / z0 + b[1] / z1 + b[2] / z2)
-                        ti.atomic_min(self.visibility[py, px], self._key(depth, primitive))
+                y = py + 0.5
+                x_min, x_max = lo.x, hi.x + 1.0
+                x_min, x_max = self._clip_span(s1, s2, sign, y, x_min, x_max)
+                x_min, x_max = self._clip_span(s2, s0, sign, y, x_min, x_max)
+                x_min, x_max = self._clip_span(s0, s1, sign, y, x_min, x_max)
+                first = ti.max(ti.i32(ti.ceil(x_min - SPAN_SLACK - 0.5)), ti.i32(lo.x))
+                last = ti.min(ti.i32(ti.floor(x_max + SPAN_SLACK - 0.5)), ti.i32(hi.x))
+                for px in range(first, last + 1):
+                    inverse_depth = 1.0 / z0 + gradient.dot(vec2(px + 0.5, y) - s0)
+                    key = self._key(1.0 / ti.max(inverse_depth, 1e-30), primitive)
+                    if key < self.visibility[py, px]:  # keys only fall: skipping a nearer one's atomic is exact
+                        ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
     def _sample_ray(self, y: ti.i32, x: ti.i32, right: vec3, up: vec3, forward: vec3, focal: ti.f32) -> vec3:
@@ -348,16 +395,17 @@ class GeometryRenderer:
         m = self.meshes
         rel = primitive - m.first
         i, t = rel // m.per_slot, rel % m.per_slot
-        _drawn, w0, w1, w2 = m.corners(i, t)
-        s0, z0 = self._project(w0, eye, right, up, forward, focal)
-        s1, z1 = self._project(w1, eye, right, up, forward, focal)
-        s2, z2 = self._project(w2, eye, right, up, forward, focal)
-        b, _ok = self._barycentric(s0, s1, s2, q)
-        weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
-        n = (w1 - w0).cross(w2 - w0).normalized(1e-30)  # flat: one facet, one normal
-        if n.dot(eye - w0) < 0.0:
-            n = -n  # two-sided: light the side facing the camera
-        return self._lit(m.albedo(i, t, weights / weights.sum()), n)
+        weights = vec3(1.0 / 3.0)
+        if ti.static(m.has_patterns):
+            if m.patterned(i):  # a pattern needs the sample's uv: perspective-correct barycentrics
+                _drawn, w0, w1, w2 = m.corners(i, t, eye)
+                s0, z0 = self._project(w0, eye, right, up, forward, focal)
+                s1, z1 = self._project(w1, eye, right, up, forward, focal)
+                s2, z2 = self._project(w2, eye, right, up, forward, focal)
+                b, _ok = self._barycentric(s0, s1, s2, q)
+                weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
+                weights /= weights.sum()
+        return self._lit(m.albedo(i, t, weights), m.normal(i, t, eye))  # flat: one facet, one normal
 
     @ti.func
     def _shade_segment(self, k: ti.i32, q: vec2, eye: vec3, right: vec3, up: vec3, forward: vec3,

@@ -9,10 +9,12 @@ mesh triangle's primitive id is ``first + slot · per_slot + triangle``, so
 ties between equal depths still go to the lower id, whatever the thread
 order, and the shading pass recovers slot and triangle from the id alone.
 
-The orientation is never stored: the angle is rotation + spin · age and the
-rotation matrix follows from it and the particle's unit axis by Rodrigues'
-formula. The solver never reads any of it; the renderer never writes a
-particle field.
+The orientation is not a particle attribute: the angle is rotation + spin ·
+age, and the rotation matrix follows from it and the particle's unit axis by
+Rodrigues' formula, once per slot and frame into the renderer's own scratch
+field, so neither rasterising nor shading evaluates a sine. Closed meshes
+skip their back faces. The solver never reads any of it; the renderer never
+writes a particle field.
 """
 
 
@@ -43,6 +45,18 @@ def rotation_matrix(axis: vec3, angle: ti.f32) -> mat3:
     return ti.Matrix.identity(ti.f32, 3) + ti.sin(angle) * cross + (1.0 - ti.cos(angle)) * (cross @ cross)
 
 
+def triangles_per_slot(kinds) -> int:
+    """Primitive ids a slot needs: the triangles of the largest mesh among ``kinds`` (0 without meshes)."""
+    return max((len(k.look.data.triangles) for k in kinds if isinstance(k.look, Mesh)), default=0)
+
+
+def check_ids(capacity: int, per_slot: int, available: int) -> None:
+    """Refuse mesh particles whose triangle ids would not fit the ``available`` primitive ids."""
+    if capacity * per_slot >= available:
+        raise EmberError(f"{capacity} particles of up to {per_slot} mesh triangles each need more primitive ids "
+                         f"than the depth buffer has ({available}); lower the capacity or use a smaller mesh")
+
+
 @ti.data_oriented
 class MeshInstances:
     """The meshes of a scene's mesh kinds, and how to place and paint their triangles.
@@ -67,6 +81,7 @@ class MeshInstances:
         first_triangle, triangle_counts = np.zeros(n, np.int32), np.zeros(n, np.int32)
         scale, size = np.ones((n, 3), np.float32), np.full(n, -1.0, np.float32)
         rotates, axis = np.zeros(n, np.int32), np.zeros((n, 3), np.float32)
+        closed = np.zeros(n, np.int32)
         reads_color, color = np.zeros(n, np.int32), np.zeros((n, 3), np.float32)
         pattern = np.full(n, -1, np.int32)
         self.patterns, self.shapes = [], []
@@ -87,6 +102,7 @@ class MeshInstances:
             constant_size = constant_or_none(kind.size)
             size[index] = -1.0 if constant_size is None else constant_size  # -1: read the attribute
             rotates[index] = kind.tumbles
+            closed[index] = data.is_closed()  # its back faces are always hidden by its front faces
             constant_axis = constant_or_none(kind.spin_axis) if kind.spin_axis is not None else None
             if constant_axis is not None:  # else (0, 0, 0): read the attribute
                 axis[index] = np.asarray(constant_axis) / np.linalg.norm(constant_axis)
@@ -100,12 +116,13 @@ class MeshInstances:
             self.shapes.append(look.shape)
         #: Triangles reserved per slot: the largest mesh among the kinds.
         self.per_slot = int(triangle_counts.max())
-        if first + pool.capacity * self.per_slot >= limit:
-            raise EmberError(f"{pool.capacity} particles of up to {self.per_slot} mesh triangles each need more "
-                             f"primitive ids than the depth buffer has ({limit - first}); lower the capacity "
-                             f"or use a smaller mesh")
+        check_ids(pool.capacity, self.per_slot, limit - first)
         self.end = first + pool.capacity * self.per_slot
         self.any_rotates = bool(rotates.any())
+        self.has_patterns = bool(self.patterns)
+        if self.any_rotates:
+            #: (capacity,) mat3: each slot's rotation this frame, written by :meth:`orient`.
+            self.slot_turn = fields.matrix(3, 3, ti.f32, pool.capacity)
         self.vertex = fields.vector(3, ti.f32, vertex_count)
         fields.fill(self.vertex, np.concatenate(vertices).astype(np.float32))
         self.triangle_vertex = fields.vector(3, ti.i32, triangle_count)
@@ -117,6 +134,7 @@ class MeshInstances:
         self.kind_scale = self._table(ti.f32, scale)
         self.kind_size = self._table(ti.f32, size)
         self.kind_rotates = self._table(ti.i32, rotates)
+        self.kind_closed = self._table(ti.i32, closed)
         self.kind_axis = self._table(ti.f32, axis)
         self.kind_reads_color = self._table(ti.i32, reads_color)
         self.kind_color = self._table(ti.f32, color)
@@ -140,27 +158,22 @@ class MeshInstances:
         return k
 
     @ti.func
-    def corners(self, i: ti.i32, t: ti.i32):
-        """World corners [m] of slot ``i``'s triangle ``t``, and whether it is drawn.
-
-        Drawn: the slot holds a living, born particle of a mesh kind whose mesh
-        has a triangle ``t``.
-        """
+    def _drawn(self, i: ti.i32, k: ti.i32) -> bool:
+        """Slot ``i`` holds a living, born particle of kind ``k``, a mesh kind."""
         p = self.pool
-        ok = False
-        w0, w1, w2 = vec3(0.0), vec3(0.0), vec3(0.0)
-        k = self._kind(i)
-        born = p.state[i] == SlotState.ALIVE
+        drawn = p.state[i] == SlotState.ALIVE and self.kind_triangles[k] > 0
         if ti.static(p.has_age):
-            born = born and p.age[i] >= 0.0
-        if born and t < self.kind_triangles[k]:
-            size = self.kind_size[k]
-            if ti.static(p.has_size):
-                if size < 0.0:
-                    size = p.size[i]
-            stretch = self.kind_scale[k] * size
-            turn = ti.Matrix.identity(ti.f32, 3)
-            if ti.static(self.any_rotates):
+            drawn = drawn and p.age[i] >= 0.0
+        return drawn
+
+    @ti.func
+    def orient(self, i: ti.i32):
+        """Write slot ``i``'s rotation for this frame (a top-level loop before the others read it)."""
+        if ti.static(self.any_rotates):
+            p = self.pool
+            k = self._kind(i)
+            if self._drawn(i, k):
+                turn = ti.Matrix.identity(ti.f32, 3)
                 if self.kind_rotates[k] != 0:
                     angle = p.rotation[i]
                     if ti.static(p.has_spin):
@@ -170,13 +183,61 @@ class MeshInstances:
                         if axis.dot(axis) == 0.0:
                             axis = p.spin_axis[i]
                     turn = rotation_matrix(axis, angle)
+                self.slot_turn[i] = turn
+
+    @ti.func
+    def _turn(self, i: ti.i32) -> mat3:
+        turn = ti.Matrix.identity(ti.f32, 3)
+        if ti.static(self.any_rotates):
+            turn = self.slot_turn[i]
+        return turn
+
+    @ti.func
+    def _stretch(self, i: ti.i32, k: ti.i32) -> vec3:
+        size = self.kind_size[k]
+        if ti.static(self.pool.has_size):
+            if size < 0.0:
+                size = self.pool.size[i]
+        return self.kind_scale[k] * size
+
+    @ti.func
+    def corners(self, i: ti.i32, t: ti.i32, eye: vec3):
+        """World corners [m] of slot ``i``'s triangle ``t``, and whether it is drawn.
+
+        Drawn: the slot holds a living, born particle of a mesh kind whose mesh
+        has a triangle ``t``, and that triangle does not face away from ``eye``
+        on a closed mesh.
+        """
+        ok = False
+        w0, w1, w2 = vec3(0.0), vec3(0.0), vec3(0.0)
+        k = self._kind(i)
+        if self._drawn(i, k) and t < self.kind_triangles[k]:
+            stretch = self._stretch(i, k)
+            turn = self._turn(i)
             corner = self.triangle_vertex[self.kind_first_triangle[k] + t]
-            x = p.position[i]
+            x = self.pool.position[i]
             w0 = x + turn @ (self.vertex[corner[0]] * stretch)
             w1 = x + turn @ (self.vertex[corner[1]] * stretch)
             w2 = x + turn @ (self.vertex[corner[2]] * stretch)
-            ok = True
+            ok = self.kind_closed[k] == 0 or (w1 - w0).cross(w2 - w0).dot(eye - w0) > 0.0
         return ok, w0, w1, w2
+
+    @ti.func
+    def normal(self, i: ti.i32, t: ti.i32, eye: vec3) -> vec3:
+        """Unit world normal of slot ``i``'s triangle ``t``, on the side facing ``eye``."""
+        k = self._kind(i)
+        stretch = self._stretch(i, k)
+        turn = self._turn(i)
+        corner = self.triangle_vertex[self.kind_first_triangle[k] + t]
+        v0, v1, v2 = self.vertex[corner[0]] * stretch, self.vertex[corner[1]] * stretch, self.vertex[corner[2]] * stretch
+        n = turn @ (v1 - v0).cross(v2 - v0)  # a rotation commutes with the cross product
+        if n.dot(eye - (self.pool.position[i] + turn @ v0)) < 0.0:
+            n = -n  # two-sided: light the side facing the camera
+        return n.normalized(1e-30)
+
+    @ti.func
+    def patterned(self, i: ti.i32) -> bool:
+        return self.kind_pattern[self._kind(i)] >= 0
 
     @ti.func
     def albedo(self, i: ti.i32, t: ti.i32, weights: vec3) -> vec3:
