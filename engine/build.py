@@ -28,14 +28,16 @@ from .render.framebuffer import Framebuffer
 from .render.geometry import GeometryRenderer
 from .render.geometry import check_scene as check_geometry
 from .render.looks import Hidden, Mesh, Sprite, Streak
-from .render.sprites import KindLook, SpriteRenderer
+from .render.appearance import Appearance, KindLook
+from .render.bloom import BloomStage
+from .render.camera import camera_at
+from .render.sprites import SpriteRenderer
+from .render.translucent import TranslucentRenderer, entry_capacity
 from .rng import StreamAllocator
 from .solver import KindMotion, Solver
 from .spec import Scene
 from .springs.stage import NetworkStage
 
-#: Rough per-pixel cost of the framebuffer (i32 RGB accumulator + u8 RGB image).
-FRAMEBUFFER_BYTES_PER_PIXEL = 12 + 3
 #: Rough bytes per spring-network node, spring and triangle over every stage's fields.
 NETWORK_BYTES = {"node": 64, "spring": 96, "triangle": 48}
 
@@ -90,7 +92,21 @@ def estimate_bytes(scene: Scene, width: int, height: int) -> int:
         per_particle += 4  # the lifecycle's per-slot request counts
     networks = sum(NETWORK_BYTES["node"] * n.node_count + NETWORK_BYTES["spring"] * len(n.springs)
                    + NETWORK_BYTES["triangle"] * len(n.triangles) for n in scene.networks)
-    return scene.capacity * per_particle + networks + width * height * FRAMEBUFFER_BYTES_PER_PIXEL
+    over = any(isinstance(k.look, Sprite) and k.look.blend == "over" for k in scene.kinds)
+    has_geometry = _has_geometry(scene)
+    image = width * height * Framebuffer.bytes_per_pixel(has_geometry, over)
+    if has_geometry:
+        image += width * height * 4 * 12  # 2x2 supersampled visibility keys and depths
+    if over:
+        image += 8 * entry_capacity(scene.capacity)
+    return scene.capacity * per_particle + networks + image
+
+
+def _has_geometry(scene: Scene) -> bool:
+    """Whether anything opaque is drawn (floor, props, network surfaces, mesh particles)."""
+    return (scene.floor is not None or bool(scene.props)
+            or any(not isinstance(n.look, Hidden) for n in scene.networks)
+            or any(isinstance(k.look, Mesh) for k in scene.kinds))
 
 
 class World:
@@ -154,19 +170,25 @@ class World:
             self.gravitation = GravitationStage(self.pool, scene.gravitation,
                                                 [(i, self._motion(k)) for i, k in enumerate(scene.kinds)
                                                  if k.name in bodies], self.solver, self.integrator.name)
-        has_geometry = (scene.floor is not None or bool(scene.props)
-                        or any(not isinstance(n.look, Hidden) for n in scene.networks)
-                        or any(isinstance(k.look, Mesh) for k in scene.kinds))
-        self.framebuffer = Framebuffer(width, height, geometry=has_geometry)
+        has_geometry = _has_geometry(scene)
+        looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
+        self.appearance = Appearance(self.pool, looks)
+        has_over = any(k.over for k in looks)
+        self.framebuffer = Framebuffer(width, height, geometry=has_geometry, over=has_over)
         self.geometry = None
         if has_geometry:
             offsets = self.networks.offsets if self.networks is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, balls=scene.props, kinds=scene.kinds)
-        # Mesh particles are opaque geometry, drawn above; the sprite pass skips them.
-        looks = [KindLook(Hidden() if isinstance(k.look, Mesh) else k.look, constant_or_none(k.color),
-                          constant_or_none(k.size)) for k in scene.kinds]
-        self.renderer = SpriteRenderer(self.pool, looks, self.framebuffer, self.geometry)
+        # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
+        self.renderer = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
+        self.translucent = None
+        if has_over:
+            self.translucent = TranslucentRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
+        self.bloom = None
+        if scene.bloom is not None:
+            self.bloom = BloomStage(scene.bloom, self.framebuffer)
+            self.framebuffer.attach_bloom(self.bloom)
 
     # -- compile --------------------------------------------------------------
 
@@ -259,7 +281,12 @@ class World:
             names += self.gravitation.stage_names()
         if self.geometry is not None:
             names += self.geometry.stage_names()
-        return names + self.renderer.stage_names()
+        names += self.renderer.stage_names()
+        if self.translucent is not None:
+            names += self.translucent.stage_names()
+        if self.bloom is not None:
+            names += self.bloom.stage_names()
+        return names
 
     def step(self) -> None:
         """Advance one frame: create and destroy, then move through the substeps."""
@@ -274,17 +301,25 @@ class World:
         self.frame += 1
         self.peak_alive = max(self.peak_alive, self.pool.alive_count())
 
-    def render(self, camera=None) -> np.ndarray:
-        """The current frame as (height, width, 3) uint8 sRGB."""
-        basis = (camera or self.scene.camera).basis(self.width, self.height)
+    def render(self, camera=None, transparent: bool = False) -> np.ndarray:
+        """The current frame as (height, width, 3) uint8 sRGB.
+
+        ``camera`` replaces the scene's (a :class:`Camera`, :class:`Orbit` or
+        :class:`CameraPath`, placed at the world's time). With
+        ``transparent`` the background is left out: (height, width, 4) uint8,
+        straight alpha, for compositing.
+        """
+        basis = camera_at(camera or self.scene.camera, self.time).basis(self.width, self.height)
         view = [ti.math.vec3(*basis[k]) for k in ("eye", "right", "up", "forward")] + [basis["focal"]]
         if self.geometry is not None:
             self.geometry.draw(*view)
         self.renderer.draw(*view)
+        if self.translucent is not None:
+            self.translucent.draw(*view)
         bottom = self.scene.background
         top = self.scene.background_top or bottom
-        self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure)
-        return self.framebuffer.to_numpy()
+        self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure, transparent)
+        return self.framebuffer.to_numpy(transparent)
 
     def stats(self) -> dict[str, int]:
         """Live particles now and running totals."""

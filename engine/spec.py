@@ -24,7 +24,8 @@ from .emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from .errors import EmberError
 from .forces import FORCE_FIELDS, Air, Drag, Gravitation, Gravity
 from .pool import CATALOG
-from .render.camera import Camera
+from .render.bloom import Bloom
+from .render.camera import CAMERAS, Camera
 from .render.looks import NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
 from .springs.network import SpringNetwork
 
@@ -258,6 +259,8 @@ class Scene:
         floor: a ground drawn under the scene (drawing only: collisions come
             from ``colliders``).
         props: shapes drawn in the scene (:class:`Ball`), drawing only.
+        camera: a still :class:`Camera`, an :class:`Orbit` or a :class:`CameraPath`.
+        bloom: a glow around the brightest light (:class:`Bloom`), or ``None``.
     """
 
     name: str
@@ -282,6 +285,7 @@ class Scene:
     light: Light = field(default_factory=Light)
     floor: Floor | None = None
     props: tuple = ()
+    bloom: Bloom | None = None
     seed: int = 0
 
     def __post_init__(self):
@@ -296,6 +300,10 @@ class Scene:
         checks.count("seed", self.seed, maximum=2**32 - 1)
         if not isinstance(self.gravity, Gravity):
             object.__setattr__(self, "gravity", Gravity(self.gravity))
+        if not isinstance(self.camera, CAMERAS):
+            raise EmberError(f"camera must be a Camera, Orbit or CameraPath, got {self.camera!r}")
+        if self.bloom is not None and not isinstance(self.bloom, Bloom):
+            raise EmberError(f"bloom must be a Bloom or None, got {self.bloom!r}")
         object.__setattr__(self, "background", checks.vec3("background", self.background))
         if self.background_top is not None:
             object.__setattr__(self, "background_top", checks.vec3("background_top", self.background_top))
