@@ -1,6 +1,4 @@
-"""Cloth fold: a striped sheet is lowered to the ground swinging to and fro, and lies down in folds stacked on each other."""
-
-import math
+"""Cloth fold: a striped sheet, lowered swinging to and fro, lies down in folds stacked on each other."""
 
 from engine import Camera, Keyframes, ParticleKind, Pin, Plane, Scene
 from engine.render.looks import Checker, Floor, Hidden, Light, Stripes, Surface

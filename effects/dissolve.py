@@ -1,4 +1,4 @@
-"""Dissolve: a glowing torus, read from an OBJ file, burns away around its ring into sparks carried up by hot, swirling air."""
+"""Dissolve: a glowing torus, read from an OBJ file, burns away into sparks carried up by hot, swirling air."""
 
 import math
 from pathlib import Path

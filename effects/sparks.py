@@ -1,4 +1,4 @@
-"""Sparks: a grinder throws a fan of white-hot sparks onto the floor, where they bounce in arcs, split and cool to red."""
+"""Sparks: a grinder throws white-hot sparks at the floor, where they bounce in arcs, split and cool to red."""
 
 from engine import (Camera, Directional, Drag, Emitter, Gaussian, InCone, KillBox, ParticleKind, Plane, Point,
                     Scene, Spawn, Streak, Uniform)

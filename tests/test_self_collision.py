@@ -1,6 +1,5 @@
 """Cloth self-collision: a sheet that folds onto itself keeps its layers a thickness apart."""
 
-import hashlib
 import math
 import subprocess
 import sys
