@@ -9,7 +9,12 @@ value V at radius R:
 (α solves 1 + 2α = exp(α), which puts the maximum at r = R). Inside R it
 turns like a solid body, outside it falls off as 1/r, like a free vortex.
 For a tornado the field may also pull toward the axis (``inflow``: the same
-profile, pointing inward) and lift along it (``updraft``: V_z exp(−r²/R²)).
+profile, pointing inward) and lift along it (``updraft``: V_z exp(−r²/R²)),
+and its core may widen with height h above ``center`` along the axis
+(``flare``: R(h) = R + flare · max(h, 0)), so the funnel opens upward. A
+tornado draws its air in near the ground (the surface inflow layer, the
+"corner flow" of Davies-Jones, Trapp and Bluestein, "Tornadoes and tornadic
+storms", 2001): ``inflow_depth`` D > 0 weights the inflow by exp(−max(h, 0)/D).
 
 The field is a velocity [m/s] when given to :class:`engine.Air` as a flow
 (particles with drag and cloth feel it as air), and an acceleration [m/s²]
@@ -52,6 +57,8 @@ class Vortex:
         radius: R [m], the core radius where the swirl peaks.
         inflow: peak value toward the axis, same profile (a tornado's inflow).
         updraft: value along the axis on it, falling off as exp(−r²/R²).
+        flare: growth of the core radius per metre of height above ``center`` (0: a cylinder).
+        inflow_depth: e-folding height of the inflow above ``center`` [m] (0: the same at every height).
         name: shown in the stage list.
     """
 
@@ -61,6 +68,8 @@ class Vortex:
     radius: float = 1.0
     inflow: float = 0.0
     updraft: float = 0.0
+    flare: float = 0.0
+    inflow_depth: float = 0.0
     name: str = "vortex"
 
     def __post_init__(self):
@@ -74,29 +83,41 @@ class Vortex:
         checks.positive("vortex.radius", self.radius)
         checks.finite("vortex.inflow", self.inflow)
         checks.finite("vortex.updraft", self.updraft)
+        checks.non_negative("vortex.flare", self.flare)
+        checks.non_negative("vortex.inflow_depth", self.inflow_depth)
 
     def field_func(self):
         """``field(x, t) -> vec3``: the vortex's value at position x [m], time t [s]."""
-        centre, axis, radius = self.center, self.axis, self.radius
+        centre, axis, radius, flare = self.center, self.axis, self.radius, self.flare
         a = LAMB_OSEEN_ALPHA
-        swirl = self.strength * (1.0 + 1.0 / (2.0 * a)) * radius
-        inflow = self.inflow * (1.0 + 1.0 / (2.0 * a)) * radius
-        updraft, inv_r2 = self.updraft, 1.0 / (radius * radius)
-        has_inflow, has_updraft = self.inflow != 0.0, self.updraft != 0.0
+        swirl = self.strength * (1.0 + 1.0 / (2.0 * a))
+        inflow = self.inflow * (1.0 + 1.0 / (2.0 * a))
+        updraft = self.updraft
+        has_inflow, has_updraft, has_flare = self.inflow != 0.0, self.updraft != 0.0, self.flare != 0.0
+        has_depth = self.inflow_depth > 0.0
+        inv_depth = 1.0 / self.inflow_depth if has_depth else 0.0
 
         @ti.func
         def field(x: vec3, t: ti.f32) -> vec3:
             n = vec3(axis)
             d = x - vec3(centre)
-            radial = d - d.dot(n) * n  # from the axis to x
+            height = d.dot(n)
+            radial = d - height * n  # from the axis to x
             r2 = radial.dot(radial)
+            core = radius
+            if ti.static(has_flare):
+                core = radius + flare * ti.max(height, 0.0)
+            inv_r2 = 1.0 / (core * core)
             u = vec3(0.0)
             if r2 > 0.0:
-                # (1 − e^{−α r²/R²}) / r²: u_θ / r, times n × radial (length r).
-                shape = (1.0 - ti.exp(-a * r2 * inv_r2)) / r2
+                # R (1 − e^{−α r²/R²}) / r²: u_θ / (V r), times n × radial (length r).
+                shape = core * (1.0 - ti.exp(-a * r2 * inv_r2)) / r2
                 u = swirl * shape * n.cross(radial)
                 if ti.static(has_inflow):
-                    u -= inflow * shape * radial
+                    weight = 1.0
+                    if ti.static(has_depth):
+                        weight = ti.exp(-ti.max(height, 0.0) * inv_depth)
+                    u -= (inflow * weight) * shape * radial
             if ti.static(has_updraft):
                 u += updraft * ti.exp(-r2 * inv_r2) * n
             return u
