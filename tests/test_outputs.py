@@ -1,7 +1,6 @@
 """Output formats: every one writes and reads back with its frame count, size and timing; transparency,
 interruptions, contact sheets, the command line's refusals, and the NumPy frames API."""
 
-import os
 import signal
 import subprocess
 import sys

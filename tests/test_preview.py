@@ -4,7 +4,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -66,16 +65,14 @@ def test_frames_are_turned_for_the_gui():
 
 
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed: no virtual display to open a window on")
-def test_a_real_window_plays_under_xvfb(tmp_path):
-    display = ":%d" % (90 + os.getpid() % 100)
-    server = subprocess.Popen(["Xvfb", display, "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def test_a_real_window_plays_under_xvfb():
+    # -displayfd: Xvfb picks a free display and writes its number once it accepts connections.
+    server = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        socket = f"/tmp/.X11-unix/X{display[1:]}"
-        deadline = time.monotonic() + 30
-        while not os.path.exists(socket):
-            assert server.poll() is None and time.monotonic() < deadline, "Xvfb did not start"
-            time.sleep(0.05)
+        number = server.stdout.readline().strip()
+        assert number.isdigit(), f"Xvfb did not start (exit {server.poll()})"
+        display = f":{number}"
         # The command line's own path, stopped after a few frames shown (a user quits with escape).
         script = ("import sys; from engine.cli import _parser; from engine.preview import prepare, run; "
                   "job = prepare(_parser().parse_args(['preview', 'fountain', '--size', '160x90', '--frames', '4', "
