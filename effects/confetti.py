@@ -66,7 +66,7 @@ def scene() -> Scene:
         fps=30.0,
         substeps=4,
         duration=7.0,
-        camera=Camera(position=(0.0, 1.7, 6.2), look_at=(0.0, 1.9, 0.0), fov=50.0),
+        camera=Camera(position=(0.0, 1.6, 6.4), look_at=(0.0, 1.75, 0.0), fov=44.0),
         background=(0.03, 0.025, 0.05),
         background_top=(0.004, 0.004, 0.012),
         light=Light(direction=(0.35, 1.0, 0.55), intensity=1.25, ambient=0.35),

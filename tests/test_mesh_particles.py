@@ -309,7 +309,7 @@ def test_scenes_without_mesh_looks_compile_no_mesh_stage():
     world = build([ParticleKind("dot", look=Sprite())], [at("dot", (0.0, 0.0, 0.0))])
     assert world.geometry is None
     world = build([piece("cube", Mesh("cube"))], [at("cube", (0.0, 0.0, 0.0))])
-    assert any("mesh particles (cube)" in s for s in world.stages())
+    assert any("mesh particles (cube; 1 kind)" in s for s in world.stages())
 
 
 # --- bad input -----------------------------------------------------------------

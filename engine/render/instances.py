@@ -147,8 +147,9 @@ class MeshInstances:
         return table
 
     def stage_names(self) -> list[str]:
-        return [f"render: mesh particles ({', '.join(self.shapes)}), {self.per_slot} triangles per slot, "
-                f"placed at draw time, depth-buffered"]
+        kinds = f"{len(self.shapes)} kinds" if len(self.shapes) > 1 else "1 kind"
+        return [f"render: mesh particles ({', '.join(sorted(set(self.shapes)))}; {kinds}), {self.per_slot} "
+                f"triangles per slot, placed at draw time, depth-buffered"]
 
     @ti.func
     def _kind(self, i: ti.i32) -> ti.i32:
