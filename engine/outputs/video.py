@@ -70,8 +70,11 @@ class Mp4Video(FrameSink):
         writer = imageio_ffmpeg.write_frames(
             str(self.partial), self.size, fps=self.fps, codec="libx264", pix_fmt_in="rgb24",
             pix_fmt_out="yuv420p", quality=None, macro_block_size=1, ffmpeg_log_level="error",
+            # BT.709 conversion, tagged as such, so players at any size show the sRGB frames' colours;
             # -f: the temporary name's suffix says nothing; faststart: playable while loading.
-            output_params=["-crf", str(CRF), "-preset", "medium", "-movflags", "+faststart", "-f", "mp4"])
+            output_params=["-crf", str(CRF), "-preset", "medium", "-vf", "scale=out_color_matrix=bt709:out_range=tv",
+                           "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+                           "-movflags", "+faststart", "-f", "mp4"])
         writer.send(None)  # starts ffmpeg
         return writer
 
