@@ -131,3 +131,25 @@ def test_self_collision_state_is_identical_with_one_and_two_threads(tmp_path):
     hashes = [subprocess.run([sys.executable, str(script), str(threads)], check=True, capture_output=True,
                              text=True).stdout.split()[-1] for threads in (1, 2)]
     assert len(hashes[0]) == 64 and hashes[0] == hashes[1]
+
+
+def test_two_sheets_dropped_on_each_other_stay_a_thickness_apart():
+    # Nodes of different networks are never neighbours: a sheet falling onto another rests on it.
+    h = 0.05
+
+    def sheet(name, y):
+        return cloth_grid("fabric", origin=(-0.25, y, -0.25), width_axis=(0.5, 0.0, 0.0), height_axis=(0.0, 0.0, 0.5),
+                          nx=11, ny=11, mass=0.05, structural=SpringLayer(100.0, 0.05), shear=SpringLayer(30.0, 0.01),
+                          drag_coefficient=0.0, name=name, self_collision=SelfCollision(h))
+
+    lower, upper = sheet("lower", 0.1), sheet("upper", 0.3)
+    scene = Scene(name="stack", description="", kinds=(ParticleKind("fabric", look=Hidden()),), emitters=(),
+                  networks=(lower, upper), capacity=242, colliders=(Plane(elasticity=0.0, friction=0.8),),
+                  substeps=20)
+    world = engine.build(scene, 16, 9)
+    for _ in range(30):  # 1 s: both have landed, one on the other
+        world.step()
+    x = world.networks.node_positions().astype(np.float64)
+    gaps = np.linalg.norm(x[:121, None, :] - x[None, 121:, :], axis=2)
+    assert x[121:, 1].min() > x[:121, 1].max() - 0.01, "the upper sheet lies on the lower one"
+    assert gaps.min() > 0.9 * h  # the same Jacobi tolerance as the fold test
