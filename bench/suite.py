@@ -17,6 +17,7 @@ import taichi as ti
 
 from . import ballistic, cloth, compile_times, first_frame, presets, splatting
 from .measure import Effort, copy_bandwidth, scaling_exponent
+from engine.render.output import DEFLATE
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,7 @@ def run(quick: bool = False, log=print) -> dict:
                                                         plan.fireworks_warmup, plan.written_frames)
     log("compile times (fresh processes)")
     result["compile"] = compile_times.measure(list(plan.compile_names), plan.width, plan.height)
+    result["deflate"] = DEFLATE
     for name, s in series.items():
         s["compile"] = result["compile"].get(name)
     for name, p in result["presets"].items():
