@@ -218,6 +218,23 @@ def test_transparent_render_leaves_the_background_out(tmp_path):
     assert all(frames[-1][y, x, 3] == 0 for y, x in ((0, 0), (0, -1), (-1, 0), (-1, -1)))
 
 
+def test_a_transparent_sequence_resumes_transparent(tmp_path):
+    if "transparent" not in engine.World.render.__code__.co_varnames:
+        pytest.skip("World.render has no transparent keyword in this tree")
+    out = tmp_path / "alpha"
+    base = ["render", "fireworks", "--size", "48x27", "--seed", "3", "--arch", "cpu", "--quiet", "--out", str(out)]
+    first = ember(*base, "--frames", "6", "--checkpoint-every", "3", "--transparent")
+    assert first.returncode == 0, first.stderr
+    resumed = ember(*base, "--frames", "9", "--resume")  # the checkpoint remembers the transparency
+    assert resumed.returncode == 0, resumed.stderr
+    assert [f.shape for f in png_frames(out)] == [(27, 48, 4)] * 9
+    opaque = tmp_path / "opaque"
+    assert ember(*base[:-1], str(opaque), "--frames", "3", "--checkpoint-every", "3").returncode == 0
+    refused = ember(*base[:-1], str(opaque), "--frames", "6", "--resume", "--transparent")
+    assert refused.returncode == 2
+    assert "error: the frames before the checkpoint have a background; resume without --transparent" in refused.stderr
+
+
 def test_an_error_while_rendering_leaves_no_file(tmp_path):
     path = tmp_path / "broken.gif"
     with pytest.raises(RuntimeError):
