@@ -119,7 +119,7 @@ def _output_choice(args, scene_name: str) -> tuple[str, Path, list[str]]:
     if out is None:
         out = Path("renders") / (scene_name + (spec.suffix or ""))
     elif suffix in outputs.SUFFIXES and outputs.SUFFIXES[suffix] != name:
-        problems.append(f"--out {out} is named like a {outputs.SUFFIXES[suffix]} file, but --format is {name}")
+        problems.append(f"--out {out} has the suffix of {outputs.SUFFIXES[suffix]}, but --format is {name}")
     elif spec.suffix and not suffix and not out.is_dir():
         out = out.with_name(out.name + spec.suffix)  # --out shots/burst: shots/burst.gif
     return name, out, problems

@@ -335,7 +335,7 @@ BAD = [
     (["--format", "gif", "--checkpoint-every", "5"], "--format gif cannot be resumed"),
     (["--format", "webp", "--resume"], "--resume continues a PNG sequence"),
     (["--out", "{tmp}/shot.png"], "a PNG sequence goes into a folder"),
-    (["--format", "gif", "--out", "{tmp}/shot.mp4"], "named like a mp4 file, but --format is gif"),
+    (["--format", "gif", "--out", "{tmp}/shot.mp4"], "has the suffix of mp4, but --format is gif"),
     (["--format", "gif", "--fps", "60"], "a GIF plays at most 50 fps"),
     (["--format", "apng", "--frames", "100000", "--size", "1920x1080"], "holds every frame in memory"),
     (["--out", "{tmp}/exists.gif"], "already exists; pass --overwrite"),
