@@ -277,16 +277,37 @@ def test_the_same_scene_draws_the_same_image():
     np.testing.assert_array_equal(first, image())
 
 
-def test_confetti_frames_identical_with_one_and_two_threads(tmp_path):
+#: A small effect for the thread-count check: tumbling pieces of two meshes overlapping each other, a ball
+#: and the floor, so that depth ties and the atomic minimum are exercised.
+TUMBLE = """
+from engine import (Ball, Burst, Camera, Directional, Emitter, Floor, Mesh, ParticleKind, Scene, Solid, Sphere,
+                    Uniform)
+
+def scene():
+    kinds = tuple(ParticleKind(name, look=Mesh(shape), size=Uniform(0.05, 0.15), lifespan=5.0,
+                               color=Uniform((0.1, 0.1, 0.1), (1.0, 1.0, 1.0)), rotation=Uniform(0.0, 6.3),
+                               spin=Uniform(-8.0, 8.0)) for name, shape in (("cube", "cube"), ("card", "quad")))
+    emitters = tuple(Emitter(k.name, shape=Sphere((0.0, 1.0, 0.0), 0.8), velocity=Directional(speed=Uniform(0.0, 2.0)),
+                             bursts=(Burst(0.0, 150),)) for k in kinds)
+    return Scene(name="tumble", description="tumbling pieces", kinds=kinds, emitters=emitters, capacity=400,
+                 floor=Floor(), props=(Ball((0.0, 0.6, 0.0), 0.4, Solid((0.7, 0.7, 0.7))),),
+                 camera=Camera(position=(0.0, 1.2, 4.0), look_at=(0.0, 0.8, 0.0)))
+"""
+
+
+def test_frames_identical_with_one_and_two_threads(tmp_path):
+    effect = tmp_path / "tumble.py"
+    effect.write_text(TUMBLE)
+
     def hashes(threads):
         out = tmp_path / str(threads)
-        subprocess.run([sys.executable, "-m", "engine", "render", "confetti", "--frames", "24", "--size", "96x54",
+        subprocess.run([sys.executable, "-m", "engine", "render", str(effect), "--frames", "12", "--size", "96x54",
                         "--threads", str(threads), "--arch", "cpu", "--quiet", "--out", str(out)],
                        check=True, capture_output=True)
         return [hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(out.glob("frame_*.png"))]
     one = hashes(1)
-    assert len(one) == 24 and one == hashes(2)
-    assert len(set(one)) > 12, "frames should differ from each other"
+    assert len(one) == 12 and one == hashes(2)
+    assert len(set(one)) == 12, "the pieces should move and turn from frame to frame"
 
 
 def test_nothing_is_allocated_for_orientation_unless_a_mesh_tumbles():
