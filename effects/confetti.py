@@ -14,8 +14,8 @@ PALETTE = {
 HALF_EDGE, ASPECT = 0.035, 0.6
 AREA = 4.0 * HALF_EDGE**2 * ASPECT
 PIECE_MASS = 0.08 * AREA
-#: A flat plate has c_d ≈ 1.2 face-on (Hoerner, "Fluid-Dynamic Drag", 1965, ch. 3); tumbling, it
-#: shows about half its face on average. Terminal speed sqrt(2 m g / (ρ c_d A/2)) ≈ 1.5 m/s.
+#: A square plate face-on to the flow has c_d ≈ 1.17 (Hoerner, "Fluid-Dynamic Drag", 1965); tumbling,
+#: a piece shows about half its face on average. Terminal speed sqrt(2 m g / (ρ c_d A/2)) ≈ 1.5 m/s.
 PIECE_DRAG = Drag(coefficient=1.2, area=0.5 * AREA)
 PIECES_PER_BUNDLE = 5  # of each colour
 #: The drawn floor is at 0; pieces rest on a collider 4 mm above it (paper on paper, no depth fight).
