@@ -38,6 +38,8 @@ WIDE_RATIO = 3.0
 REACH = 3.0
 #: Longest one-sided blur [taps], bounding a blur's cost.
 MAX_TAPS = 48
+#: Glow below this (linear) is left out: under a hundredth of the darkest 8-bit step.
+GLOW_FLOOR = 1e-6
 
 
 @checks.suggest_keywords
@@ -86,6 +88,9 @@ class BloomStage:
         weights = [_weights(sigma_tight), _weights(WIDE_RATIO * sigma_tight / STEP)]
         self.tight_taps, self.wide_taps = len(weights[0]) - 1, len(weights[1]) - 1
         self.tight, self.tight_blur = (fields.vector(3, ti.f32, shape=self.tight_shape) for _ in range(2))
+        # Whether any of the 2 x 2 texels a fine pixel reads from glows: most of
+        # a frame does not, and there the resolve skips the bilinear read.
+        self.lit = fields.scalar(ti.u8, shape=self.tight_shape)
         self.wide, self.wide_blur = (fields.vector(3, ti.f32, shape=self.wide_shape) for _ in range(2))
         self.tight_weights = fields.scalar(ti.f32, len(weights[0]))
         self.wide_weights = fields.scalar(ti.f32, len(weights[1]))
@@ -151,6 +156,12 @@ class BloomStage:
         for y, x in self.tight:  # both levels into one, so the resolve reads a single one
             wide = self._bilinear(self.wide, y, x)
             self.tight_blur[y, x] = self.strength * (TIGHT_SHARE * self.tight[y, x] + (1.0 - TIGHT_SHARE) * wide)
+        for y, x in self.lit:
+            h, w = ti.static(self.tight_shape)
+            peak = 0.0
+            for dy, dx in ti.static(ti.ndrange(2, 2)):
+                peak = ti.max(peak, self.tight_blur[ti.min(y + dy, h - 1), ti.min(x + dx, w - 1)].max())
+            self.lit[y, x] = ti.u8(peak > GLOW_FLOOR)
 
     @ti.func
     def _bilinear(self, level: ti.template(), y: ti.i32, x: ti.i32) -> vec3:
@@ -174,4 +185,11 @@ class BloomStage:
     @ti.func
     def glow(self, y: ti.i32, x: ti.i32) -> vec3:
         """Glow to add at full-size pixel (y, x), already exposed (linear)."""
-        return self._bilinear(self.tight_blur, y, x)
+        half = ti.static(STEP // 2)
+        h, w = ti.static(self.tight_shape)
+        y0 = ti.min(ti.max(y - half, 0) // STEP, h - 1)
+        x0 = ti.min(ti.max(x - half, 0) // STEP, w - 1)
+        out = vec3(0.0)
+        if self.lit[y0, x0]:
+            out = self._bilinear(self.tight_blur, y, x)
+        return out

@@ -105,6 +105,7 @@ class Framebuffer:
         self.srgb_table = fields.scalar(ti.f32, SRGB_TABLE_SIZE + 1)
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
         fields.fill(self.srgb_table, (255.0 * srgb_encode(grid)).astype(np.float32))
+        self.background_levels = fields.vector(3, ti.f32, height)
         self.tone = fields.scalar(ti.f32, TONE_SIZE + 1)
         fields.fill(self.tone, tone_table())
 
@@ -190,6 +191,11 @@ class Framebuffer:
 
     @ti.kernel
     def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32):
+        for y in range(self.height):
+            # Most pixels of many frames show only the background: its levels,
+            # once per row, spare them the display transform.
+            t = 1.0 - (ti.f32(y) + 0.5) / self.height
+            self.background_levels[y] = self._display((bottom + (top - bottom) * t) * exposure)
         for y, x in self.accum:
             light, through = self._layers(y, x)
             glow = vec3(0.0)
@@ -209,6 +215,8 @@ class Framebuffer:
                 alpha = ti.min(ti.max(covered, shown.max()), 1.0)
                 if alpha > 0.0:
                     levels = self._encode(ti.min(shown / alpha, 1.0))
+            elif light.max() == 0.0 and through == 1.0 and glow.max() == 0.0:
+                levels = self.background_levels[y]
             else:
                 t = 1.0 - (ti.f32(y) + 0.5) / self.height
                 background = bottom + (top - bottom) * t
