@@ -21,7 +21,7 @@ from .errors import EmberError
 from .fields import FieldArena
 from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
-from .nbody import GravitationStage
+from .nbody import GravitationStage, check_integrator
 from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
@@ -122,6 +122,8 @@ class World:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         check_build(scene, width, height, seed, ti.lang.impl.current_cfg().arch.name)
         check_geometry(scene)
+        if scene.gravitation is not None:
+            check_integrator(integrator)  # before any field is declared
         self.scene = scene
         self.width, self.height = width, height
         self.frame_dt = 1.0 / scene.fps

@@ -40,13 +40,19 @@ vec3 = ti.math.vec3
 vec4 = ti.math.vec4
 
 #: Bodies a thread keeps in registers while it sweeps a tile.
-REGISTER_BODIES = 4
+REGISTER_BODIES = 8
 #: Bodies per thread task (a multiple of REGISTER_BODIES).
 BLOCK_BODIES = 32
 #: Packed bodies per tile: 256 x 16 B = 4 KiB, well inside a 32 KiB L1 cache.
 TILE_BODIES = 256
 #: Integrators the stage can bracket with its kick, and the kick before the step (in dt).
 KICK_BEFORE = {"symplectic-euler": 1.0, "velocity-verlet": 0.5}
+
+
+def check_integrator(name: str) -> None:
+    """Refuse, in one line, an integrator the stage cannot bracket with its kick."""
+    if name not in KICK_BEFORE:
+        raise EmberError(f"gravitation supports the integrators {', '.join(KICK_BEFORE)}, not {name!r}")
 
 
 @ti.data_oriented
@@ -63,9 +69,7 @@ class GravitationStage:
 
     def __init__(self, pool: ParticlePool, spec: Gravitation, kind_motions: list, solver: Solver,
                  integrator_name: str):
-        if integrator_name not in KICK_BEFORE:
-            raise EmberError(f"gravitation supports the integrators {', '.join(KICK_BEFORE)}, "
-                             f"not {integrator_name!r}")
+        check_integrator(integrator_name)
         self.pool, self.spec, self.solver = pool, spec, solver
         self.kind_motions = kind_motions
         self.integrator_name = integrator_name
