@@ -48,6 +48,10 @@ class KindLook:
         self.has_constant_color = self.color is not None
         self.has_constant_size = self.size is not None
         self.textured = self.is_sprite and look.shape != "soft"
+        # Procedural images vanish outside their inscribed circle, so a turned
+        # one reaches only its radius; a user's image may fill its corners.
+        self.round = self.is_sprite and isinstance(look.shape, str)
+        self.reach = 1.0 if self.round else 1.4143  # in radii: the rotated square's half-diagonal
         self.soft = float(look.soft) if self.is_sprite else 0.0
         self.has_soft = self.soft > 0.0
         # Rows in the curve table and layers in the atlas, set by Appearance.
@@ -213,7 +217,10 @@ class Appearance:
             # Rotate the sample into the sprite's frame (by −angle).
             u = cos_t * offset.x + sin_t * offset.y
             v = -sin_t * offset.x + cos_t * offset.y
-            if ti.abs(u) < 1.0 and ti.abs(v) < 1.0:
+            inside = ti.abs(u) < 1.0 and ti.abs(v) < 1.0
+            if ti.static(kind.round):
+                inside = offset.dot(offset) < 1.0
+            if inside:
                 out = self._texel(frame_a, u, v)
                 if ti.static(kind.flipbook_blend):
                     out = out * (1.0 - frame_w) + self._texel(frame_b, u, v) * frame_w

@@ -213,7 +213,7 @@ class Framebuffer:
                 if covered > 1.0 / 255.0:
                     shown = covered * aces_filmic((light * exposure + glow) / covered)
                 alpha = ti.min(ti.max(covered, shown.max()), 1.0)
-                if alpha > 0.0:
+                if alpha >= 0.5 / 255.0:  # colour under an alpha that rounds to 0 stays black
                     levels = self._encode(ti.min(shown / alpha, 1.0))
             elif light.max() == 0.0 and through == 1.0 and glow.max() == 0.0:
                 levels = self.background_levels[y]

@@ -137,7 +137,7 @@ class SpriteRenderer:
         theta = look.angle(i)
         c, s = ti.cos(theta), ti.sin(theta)
         first, second, w = look.frame(i, kind, a)
-        reach = r * 1.4143  # the rotated square's half-diagonal
+        reach = r * kind.reach
         x0 = ti.max(ti.i32(ti.floor(cx - reach)), 0)
         x1 = ti.min(ti.i32(ti.ceil(cx + reach)), fb.width - 1)
         y0 = ti.max(ti.i32(ti.floor(cy - reach)), 0)

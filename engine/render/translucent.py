@@ -104,9 +104,7 @@ class TranslucentRenderer:
         radius = self.appearance.radius(i, kind, self.appearance.life_fraction(i)) * focal / zz
         r = ti.min(ti.max(radius, 1.0), self.max_radius)
         dim = ti.min(radius / r, 1.0) ** 2  # sub-pixel sprites: widened to a pixel and made fainter
-        reach = r
-        if ti.static(kind.textured):
-            reach = r * 1.4143  # a rotated square's half-diagonal
+        reach = r * kind.reach
         if radius <= 0.0:
             drawn = False
         return centre, zz, r, reach, dim, drawn
