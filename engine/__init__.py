@@ -9,6 +9,7 @@ from .build import World, build
 from .collide import BoxCollider, KillBox, Plane, SphereCollider
 from .distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from .emit import Disk, MeshSurface, Point, Points, Segment, Sphere
+from .emit.obj import load_obj
 from .emit.orbit import OrbitingDisk
 from .errors import EmberError
 from .forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repeller, Vortex
@@ -19,15 +20,16 @@ from .render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Stripes, Sur
 from .runtime import init
 from .system import System
 from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
-from .springs import Keyframes, Oscillation, Pin, SpringLayer, SpringNetwork, cloth_grid, grid_index, rope, soft_lattice
+from .springs import (Keyframes, Oscillation, Pin, SelfCollision, SpringLayer, SpringNetwork, cloth_grid, grid_index,
+                      rope, soft_lattice)
 
 __all__ = [
-    "Bloom", "CameraPath", "Curve", "Flipbook", "Gradient", "Orbit", "Texture",
-    "CurlNoise", "Gravitation", "OrbitingDisk", "Repeller", "Vortex",
-    "Air", "AlongNormal", "Attractor", "Ball", "BoxCollider", "Burst", "Camera", "Checker", "Choice", "Constant", "Directional",
-    "Disk", "Dot", "Drag", "EmberError", "Emitter", "Floor", "Gaussian", "Gravity", "Hidden", "InCone", "Keyframes",
-    "KillBox", "Light", "Mesh", "MeshSurface", "OnSphere", "Oscillation", "ParticleKind", "Pin", "Plane", "Point", "Points",
-    "Scene", "Segment", "Solid", "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite",
-    "Streak", "Stripes", "Surface", "System", "Trail", "Tube", "Uniform", "World", "build", "cloth_grid", "frames", "grid_index", "init", "rope",
-    "soft_lattice",
+    "Air", "AlongNormal", "Attractor", "Ball", "Bloom", "BoxCollider", "Burst", "Camera", "CameraPath",
+    "Checker", "Choice", "Constant", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag", "EmberError",
+    "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Hidden", "InCone",
+    "Keyframes", "KillBox", "Light", "Mesh", "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation",
+    "ParticleKind", "Pin", "Plane", "Point", "Points", "Repeller", "Scene", "Segment", "SelfCollision", "Solid",
+    "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes",
+    "Surface", "System", "Texture", "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid",
+    "frames", "grid_index", "init", "load_obj", "rope", "soft_lattice",
 ]

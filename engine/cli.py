@@ -115,6 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     preview.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
                          help=f"time integrator: {', '.join(INTEGRATORS)}")
     _add_override_options(preview)
+    _add_effects_option(preview)
     return parser
 
 

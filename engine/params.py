@@ -73,7 +73,7 @@ UNITS: dict[str, str] = {
     "Stripes.count": "bands", "squares": "per uv unit",
     "soft": "m", "Bloom.threshold": "linear light", "Bloom.strength": "× light above", "Bloom.radius": "× height",
     "Orbit.radius": "m", "Orbit.height": "m", "Orbit.period": "s", "Orbit.phase": "deg",
-    "Flipbook.fps": "frames/s",
+    "Flipbook.fps": "frames/s", "thickness": "m",
 }
 
 
