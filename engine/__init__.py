@@ -15,11 +15,10 @@ from .errors import EmberError
 from .forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repeller, Vortex
 from .playback import frames
 from .render import Bloom, Camera, CameraPath, Curve, Dot, Flipbook, Gradient, Hidden, Orbit, Sprite, Texture
-from .render.looks import Streak
-from .render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Stripes, Surface, Tube
+from .render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Streak, Stripes, Surface, Tube
 from .runtime import init
-from .system import System
 from .spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
+from .system import System
 from .springs import (Keyframes, Oscillation, Pin, SelfCollision, SpringLayer, SpringNetwork, cloth_grid, grid_index,
                       rope, soft_lattice)
 
