@@ -1,6 +1,8 @@
 """Gravitation between particles: Newton's third law to the bit, momentum, Kepler, reproducibility."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -153,6 +155,32 @@ def test_stage_state_is_identical_across_runs():
     for a, b in zip(runs[0][:3], runs[1][:3]):
         assert np.array_equal(a, b)
     assert runs[0][3] == runs[1][3]
+
+
+STATE_HASH = """
+import hashlib, sys
+import engine
+from engine import Burst, Emitter, Gravitation, ParticleKind, Scene, Sphere, Uniform
+engine.init("cpu", threads=int(sys.argv[1]))
+kind = ParticleKind("star", mass=Uniform(0.5, 2.0))
+scene = Scene(name="bodies", description="", kinds=(kind,), capacity=700, gravity=(0.0, 0.0, 0.0),
+              emitters=(Emitter("star", shape=Sphere(radius=1.0, surface=False), velocity=Uniform((-0.5,) * 3, (0.5,) * 3),
+                                bursts=(Burst(0.0, 700),)),),
+              gravitation=Gravitation(("star",), constant=0.05, softening=0.05), substeps=3)
+world = engine.build(scene, 16, 9, integrator=sys.argv[2])
+for _ in range(10):
+    world.step()
+print(hashlib.sha256(world.pool.position.to_numpy().tobytes() + world.pool.velocity.to_numpy().tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.parametrize("integrator", ["symplectic-euler", "velocity-verlet"])
+def test_stage_state_is_identical_with_one_and_two_threads(integrator):
+    """700 bodies over 10 frames in separate processes with 1 and 2 worker threads:
+    the same bits, because each body's sum has a fixed order whatever the schedule."""
+    hashes = [subprocess.run([sys.executable, "-c", STATE_HASH, str(threads), integrator], check=True,
+                             capture_output=True, text=True).stdout.split()[-1] for threads in (1, 2)]
+    assert hashes[0] == hashes[1]
 
 
 def test_lone_body_moves_exactly_like_a_free_particle():
