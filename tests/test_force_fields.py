@@ -185,3 +185,21 @@ def test_bad_fields_are_refused():
         Air(flows=(1.0,))
     with pytest.raises(EmberError, match="strenght"):
         Vortex(strenght=1.0)
+
+
+def test_cloth_triangles_feel_flow_fields_as_air():
+    """A sheet at rest in a vortex's updraft, whose core (R = 200 m) dwarfs the 1 m sheet,
+    feels the same air force as in a uniform wind of that updraft: the updraft varies
+    by r²/R² < 1e-4 over the sheet, and the air force goes with its square."""
+    def forces(air):
+        sheet = engine.cloth_grid("cloth", (-0.5, 1.0, -0.5), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), 6, 6, 0.1,
+                                  engine.SpringLayer(200.0, 0.0))
+        scene = Scene(name="sheet", description="", kinds=(ParticleKind("cloth"),), emitters=(), capacity=36,
+                      gravity=(0.0, 0.0, 0.0), air=air, networks=(sheet,))
+        world = engine.build(scene, 16, 9)  # held: its fields live as long as it does
+        return world.networks.node_forces(0.0)
+
+    lifted = forces(Air(flows=(Vortex(center=(0.0, 0.0, 0.0), strength=0.0, radius=200.0, updraft=4.0),)))
+    uniform = forces(Air(wind=(0.0, 4.0, 0.0)))
+    assert np.allclose(lifted, uniform, rtol=3e-4, atol=1e-6)
+    assert lifted[:, 1].sum() > 0.5 * 0.5 * 1.2 * 16.0 * 1.0  # ½ ρ |u|² c_d a, lift up, most of it
