@@ -111,6 +111,14 @@ def run(quick: bool = False, log=print) -> dict:
     return result
 
 
+def size_label(name: str, row: dict) -> str:
+    """``64²`` for a cloth, ``1e5`` for the others."""
+    if name == "cloth":
+        return f"{row['side']}²"
+    exponent = int(round(np.log10(row["n"])))
+    return f"1e{exponent}" if row["n"] == 10**exponent else str(row["n"])
+
+
 def targets(result: dict) -> list[dict]:
     """Each target of the frame budget with its measured figure and whether it is met."""
     out = []
@@ -121,7 +129,8 @@ def targets(result: dict) -> list[dict]:
         elif name == "splatting":
             rows = [r for r in rows if r["n"] >= 100_000]
         for r in rows:
-            out.append({"target": f"{name} {r['n']:g}: >= {minimum:g}x NumPy", "measured": r["speedup_vs_numpy"],
+            out.append({"target": f"{name} {size_label(name, r)}: >= {minimum:g}x NumPy",
+                        "measured": r["speedup_vs_numpy"],
                         "met": r["speedup_vs_numpy"] >= minimum})
     for r in result["series"]["ballistic"]["rows"]:
         if r["n"] >= 1_000_000:
@@ -154,7 +163,7 @@ def table(result: dict) -> str:
         for r in s["rows"]:
             sim = f"{r['splat_ms']:.2f} (splat)" if name == "splatting" else f"{r['simulate_ms']:.2f}"
             steps = f"{r['sprites_per_s']:.3g} sprites/s" if name == "splatting" else f"{r['particle_steps_per_s']:.3g}"
-            label = f"{r['side']}²" if name == "cloth" else f"{r['n']:.0e}".replace("+0", "")
+            label = size_label(name, r)
             a = r["agreement"]
             lines.append(f"| {name} | {label} | {sim} | {r['render_ms']:.2f} | {r['numpy_ms']:.2f} | "
                          f"{r['speedup_vs_numpy']:.1f} | {steps} | {r['bytes_per_particle']} | "
@@ -168,8 +177,8 @@ def table(result: dict) -> str:
     lines += ["", "| ballistic N | update ms | bandwidth bound ms | GB/s | share of copy bandwidth |",
               "|---|---|---|---|---|"]
     for r in result["series"]["ballistic"]["rows"]:
-        lines.append(f"| {r['n']:.0e} | {r['update_ms']:.2f} | {r['bandwidth_bound_ms']:.2f} | {r['gb_s']:.1f} | "
-                     f"{100 * r['bandwidth_fraction']:.0f} % |".replace("+0", ""))
+        lines.append(f"| {size_label('ballistic', r)} | {r['update_ms']:.2f} | {r['bandwidth_bound_ms']:.2f} | "
+                     f"{r['gb_s']:.1f} | {100 * r['bandwidth_fraction']:.0f} % |")
     lines += ["", "| preset | size | fps | simulate ms | render ms | peak live | bytes/particle | pool MiB "
               "| compile cold s | warm s |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, p in result["presets"].items():
