@@ -21,7 +21,7 @@ from .errors import EmberError
 from .fields import FieldArena
 from .integrate import INTEGRATORS
 from .lifecycle import ChildRule, EmissionEvent, Lifecycle
-from .nbody import GravitationStage, check_integrator
+from .nbody import BODY_BYTES, GravitationStage, check_integrator
 from .pool import CATALOG, Attribute, Counter, ParticlePool
 from .preflight import check_build
 from .render.framebuffer import Framebuffer
@@ -90,6 +90,8 @@ def estimate_bytes(scene: Scene, width: int, height: int) -> int:
     per_particle += sum(a.bytes for a in plan_custom_attributes(scene).values())
     if any(k.spawn_rules for k in scene.kinds):
         per_particle += 4  # the lifecycle's per-slot request counts
+    if scene.gravitation is not None:
+        per_particle += BODY_BYTES
     networks = sum(NETWORK_BYTES["node"] * n.node_count + NETWORK_BYTES["spring"] * len(n.springs)
                    + NETWORK_BYTES["triangle"] * len(n.triangles) for n in scene.networks)
     over = any(isinstance(k.look, Sprite) and k.look.blend == "over" for k in scene.kinds)

@@ -15,7 +15,7 @@ frame runs
      the packing of (x, m) for the next force pass;
    - gravitate: every body gathers the pair forces of all others, O(N²),
      tiled: a thread takes a block of bodies and sweeps the packed bodies in
-     tiles that stay in L1 cache, four bodies of its block in registers at a
+     tiles that stay in L1 cache, eight bodies of its block in registers at a
      time. Each body sums its pairs in ascending body order whatever the
      number of threads, with no atomics, so results are bitwise reproducible.
 
@@ -45,6 +45,8 @@ REGISTER_BODIES = 8
 BLOCK_BODIES = 32
 #: Packed bodies per tile: 256 x 16 B = 4 KiB, well inside a 32 KiB L1 cache.
 TILE_BODIES = 256
+#: Bytes the stage holds per pool slot: body slot, packed (x, m), acceleration, flags.
+BODY_BYTES = 4 + 16 + 12 + 1 + 4
 #: Integrators the stage can bracket with its kick, and the kick before the step (in dt).
 KICK_BEFORE = {"symplectic-euler": 1.0, "velocity-verlet": 0.5}
 

@@ -183,6 +183,27 @@ def test_stage_state_is_identical_with_one_and_two_threads(integrator):
     assert hashes[0] == hashes[1]
 
 
+@pytest.mark.parametrize("integrator", ["symplectic-euler", "velocity-verlet"])
+def test_checkpoint_restore_continues_the_bodies_bit_for_bit(tmp_path, integrator):
+    """The stage keeps nothing between frames that a checkpoint misses: a restored
+    world retraces the same positions and velocities."""
+    from engine import checkpoint
+
+    world = engine.build(body_scene(300, Gravitation(("star",), constant=0.3, softening=0.05)), 16, 9,
+                         integrator=integrator)
+    for _ in range(4):
+        world.step()
+    path = checkpoint.save(world, tmp_path / "bodies.npz")
+    runs = []
+    for restore in (False, True):
+        if restore:
+            checkpoint.restore(world, path)
+        for _ in range(4):
+            world.step()
+        runs.append(world.pool.position.to_numpy().tobytes() + world.pool.velocity.to_numpy().tobytes())
+    assert runs[0] == runs[1]
+
+
 def test_lone_body_moves_exactly_like_a_free_particle():
     """The stage runs the solver's own per-particle substep: with no partner the
     gravitational kick is v += 0, so a body under gravity and drag bouncing on a
