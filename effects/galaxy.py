@@ -36,8 +36,8 @@ def galaxy(name, position, velocity, normal, color):
     """A nucleus and its disk of stars, emitted at t = 0."""
     nucleus = ParticleKind(f"{name}_nucleus", mass=NUCLEUS_GM / G, color=color, size=0.09,
                            look=Sprite(intensity=2.5, fade=0.0, shape="flare"))
-    stars = ParticleKind(f"{name}_star", mass=DISK_MASS / STARS, color=color, size=Uniform(0.012, 0.03),
-                         look=Sprite(intensity=1.3, fade=0.0))
+    stars = ParticleKind(f"{name}_star", mass=DISK_MASS / STARS, color=color, size=Uniform(0.006, 0.016),
+                         look=Sprite(intensity=2.6, fade=0.0))
     disk = OrbitingDisk(center=position, normal=normal, radius=1.6, inner=0.15, gm=G * NUCLEUS_GM,
                         softening=SOFTENING, thickness=0.02)
     emitters = (Emitter(nucleus.name, shape=Point(position), velocity=velocity, bursts=(Burst(0.0, 1),)),
