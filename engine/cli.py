@@ -202,9 +202,12 @@ def _bench(args) -> int:
 
     target = Path(args.json) if args.json else None
     if target is not None:
-        check_output_dir(target.parent if str(target.parent) else Path("."))
         if target.is_dir():
             raise EmberError(f"--json {target} is a folder; give a file name")
+        if not target.parent.is_dir():
+            raise EmberError(f"--json: folder {target.parent} does not exist")
+        if not os.access(target.parent, os.W_OK | os.X_OK):
+            raise EmberError(f"--json: folder {target.parent} is not writable")
     runtime.init("cpu", threads=args.threads)
     from bench.suite import run, table
 
