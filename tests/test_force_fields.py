@@ -50,7 +50,8 @@ def test_curl_noise_is_divergence_free():
         div = sum((noise.velocity_numpy(x + h * e, t)[:, i] - noise.velocity_numpy(x - h * e, t)[:, i]) / (2 * h)
                   for i, e in enumerate(np.eye(3)))
         assert np.abs(div).max() <= bound
-        dudx = (noise.velocity_numpy(x + h * np.eye(3)[0], t)[:, 0] - noise.velocity_numpy(x - h * np.eye(3)[0], t)[:, 0]) / (2 * h)
+        ex = np.eye(3)[0]
+        dudx = (noise.velocity_numpy(x + h * ex, t)[:, 0] - noise.velocity_numpy(x - h * ex, t)[:, 0]) / (2 * h)
         assert np.abs(dudx).max() > 1e5 * bound
 
 

@@ -90,9 +90,10 @@ def two_body_world(integrator, substeps, a=1.0, e=0.5, m1=1.0, m2=0.5, g=1.0, fp
     mu = g * (m1 + m2)
     rp, vp = a * (1 - e), math.sqrt(mu * (1 + e) / (a * (1 - e)))  # vis-viva at pericenter
     kinds = (ParticleKind("heavy", mass=m1), ParticleKind("light", mass=m2))
-    emitters = (Emitter("heavy", shape=Point((-rp * m2 / (m1 + m2), 0.0, 0.0)), velocity=(0.0, -vp * m2 / (m1 + m2), 0.0),
+    share1, share2 = m2 / (m1 + m2), m1 / (m1 + m2)  # each body's part of the separation
+    emitters = (Emitter("heavy", shape=Point((-rp * share1, 0.0, 0.0)), velocity=(0.0, -vp * share1, 0.0),
                         bursts=(Burst(0.0, 1),)),
-                Emitter("light", shape=Point((rp * m1 / (m1 + m2), 0.0, 0.0)), velocity=(0.0, vp * m1 / (m1 + m2), 0.0),
+                Emitter("light", shape=Point((rp * share2, 0.0, 0.0)), velocity=(0.0, vp * share2, 0.0),
                         bursts=(Burst(0.0, 1),)))
     scene = body_scene(2, Gravitation(("heavy", "light"), constant=g, softening=0.0), kinds=kinds, emitters=emitters,
                        fps=fps, substeps=substeps)
@@ -164,8 +165,8 @@ from engine import Burst, Emitter, Gravitation, ParticleKind, Scene, Sphere, Uni
 engine.init("cpu", threads=int(sys.argv[1]))
 kind = ParticleKind("star", mass=Uniform(0.5, 2.0))
 scene = Scene(name="bodies", description="", kinds=(kind,), capacity=700, gravity=(0.0, 0.0, 0.0),
-              emitters=(Emitter("star", shape=Sphere(radius=1.0, surface=False), velocity=Uniform((-0.5,) * 3, (0.5,) * 3),
-                                bursts=(Burst(0.0, 700),)),),
+              emitters=(Emitter("star", shape=Sphere(radius=1.0, surface=False),
+                                velocity=Uniform((-0.5,) * 3, (0.5,) * 3), bursts=(Burst(0.0, 700),)),),
               gravitation=Gravitation(("star",), constant=0.05, softening=0.05), substeps=3)
 world = engine.build(scene, 16, 9, integrator=sys.argv[2])
 for _ in range(10):
