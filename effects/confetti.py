@@ -5,10 +5,11 @@ import math
 from engine import (Air, Burst, Camera, Checker, Directional, Disk, Drag, Emitter, Floor, Hidden, InCone, KillBox, Light,
                     Mesh, OnSphere, ParticleKind, Plane, Scene, Spawn, Uniform)
 
-#: Linear RGB of the paper colours; each colour is a flying kind and a landed kind.
+#: Linear RGB of the paper colours. Each is a flying kind and a landed kind (a child draws its own
+#: colour, so a piece keeps its colour on landing only through its kind); five keep the compile short.
 PALETTE = {
     "red": (0.85, 0.05, 0.08), "gold": (1.0, 0.62, 0.04), "blue": (0.08, 0.25, 0.95),
-    "green": (0.08, 0.7, 0.25), "pink": (0.95, 0.28, 0.6), "white": (0.85, 0.85, 0.82),
+    "green": (0.08, 0.7, 0.25), "pink": (0.95, 0.28, 0.6),
 }
 #: A piece is a 7 cm x 4.2 cm card of 80 g/m² paper: half edge [m], aspect, mass [kg].
 HALF_EDGE, ASPECT = 0.035, 0.6
@@ -17,7 +18,7 @@ PIECE_MASS = 0.08 * AREA
 #: A square plate face-on to the flow has c_d ≈ 1.17 (Hoerner, "Fluid-Dynamic Drag", 1965); tumbling,
 #: a piece shows about half its face on average. Terminal speed sqrt(2 m g / (ρ c_d A/2)) ≈ 1.5 m/s.
 PIECE_DRAG = Drag(coefficient=1.2, area=0.5 * AREA)
-PIECES_PER_BUNDLE = 5  # of each colour
+PIECES_PER_BUNDLE = 6  # of each colour
 #: The drawn floor is at 0; pieces rest on a collider 4 mm above it (paper on paper, no depth fight).
 REST_HEIGHT = 0.004
 PIECE = Mesh("quad", scale=(1.0, 1.0, ASPECT))
