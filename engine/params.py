@@ -74,6 +74,11 @@ UNITS: dict[str, str] = {
     "soft": "m", "Bloom.threshold": "linear light", "Bloom.strength": "× light above", "Bloom.radius": "× height",
     "Orbit.radius": "m", "Orbit.height": "m", "Orbit.period": "s", "Orbit.phase": "deg",
     "Flipbook.fps": "frames/s", "thickness": "m",
+    "Vortex.strength": "m/s as air, m/s² as force", "CurlNoise.strength": "m/s as air, m/s² as force",
+    "CurlNoise.scale": "m", "CurlNoise.speed": "m/s", "Vortex.inflow": "m/s as air, m/s² as force",
+    "Vortex.updraft": "m/s as air, m/s² as force", "Vortex.flare": "m per m of height",
+    "Vortex.inflow_depth": "m", "Gravitation.constant": "m³/(kg·s²)", "OrbitingDisk.gm": "m³/s²",
+    "OrbitingDisk.inner": "m",
 }
 
 
