@@ -92,6 +92,8 @@ def estimate_bytes(scene: Scene, width: int, height: int) -> int:
         per_particle += 4  # the lifecycle's per-slot request counts
     if scene.gravitation is not None:
         per_particle += BODY_BYTES
+    if any(k.tumbles for k in scene.kinds):
+        per_particle += 36  # the mesh renderer's rotation of each slot this frame (a float32 3x3)
     networks = sum(NETWORK_BYTES["node"] * n.node_count + NETWORK_BYTES["spring"] * len(n.springs)
                    + NETWORK_BYTES["triangle"] * len(n.triangles) for n in scene.networks)
     over = any(isinstance(k.look, Sprite) and k.look.blend == "over" for k in scene.kinds)
