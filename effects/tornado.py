@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from engine import (Air, Burst, Camera, Choice, CurlNoise, Curve, Disk, Drag, Emitter, Floor, KillBox, Light, Mesh,
-                    MeshSurface, ParticleKind, Plane, Scene, Solid, Sprite, Uniform, Vortex)
+from engine import (Air, Burst, Choice, CurlNoise, Curve, Disk, Drag, Emitter, Floor, KillBox, Light, Mesh,
+                    MeshSurface, Orbit, ParticleKind, Plane, Scene, Solid, Sprite, Uniform, Vortex)
 
 #: The air: a Lamb–Oseen vortex with a tornado's inflow and updraft, stirred by curl-noise gusts.
 FUNNEL = Vortex(center=(0.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), strength=16.0, radius=1.0, inflow=7.0,
@@ -78,7 +78,8 @@ def scene() -> Scene:
         fps=30.0,
         substeps=3,
         duration=8.0,
-        camera=Camera(position=(0.0, 3.0, 30.0), look_at=(0.0, 10.0, 0.0), fov=52.0),
+        # Circling slowly (a sixth of a turn over the shot) shows the funnel in depth.
+        camera=Orbit(center=(0.0, 10.0, 0.0), radius=30.0, height=-7.0, period=48.0, fov=52.0),
         background=(0.36, 0.37, 0.38),
         background_top=(0.1, 0.11, 0.14),
         floor=Floor(pattern=Solid((0.2, 0.18, 0.12)), extent=60.0),
