@@ -156,6 +156,8 @@ class GeometryRenderer:
                                         BALL_BASE - len(self.balls), _pattern_func)
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
+        # Pixels wholly on the floor are lit once, not per sample (ball shadows need every sample).
+        self.floor_per_pixel = self.has_floor and not self.balls
         if floor is not None:
             self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
             self.floor_pattern = _pattern_func(floor.pattern)
@@ -441,7 +443,11 @@ class GeometryRenderer:
         """The floor's lit colour at sample (y, x), and how much of it is left after the distance fade."""
         ray = self._sample_ray(y, x, right, up, forward, focal)
         ground = eye + ray * depth
-        albedo = self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile)
+        return self._light_floor(ground, self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile), eye)
+
+    @ti.func
+    def _light_floor(self, ground: vec3, albedo: vec3, eye: vec3):
+        """Lit floor colour at world point ``ground`` of ``albedo``, and the share left after the distance fade."""
         normal = vec3(0.0, 1.0, 0.0)
         if eye.y < self.floor_height:
             normal = vec3(0.0, -1.0, 0.0)
@@ -468,37 +474,65 @@ class GeometryRenderer:
             color = vec3(0.0)
             covered = 0
             covered_weight = 0.0  # corrections to coverage for faded floor samples
-            for sy, sx in ti.static(ti.ndrange(s, s)):
-                py, px = y * s + sy, x * s + sx
-                key = self.visibility[py, px]
-                depth = 3.0e38
-                if key != ti.u64(EMPTY):
-                    depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
-                    primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
-                    q = vec2(px + 0.5, py + 0.5)
-                    covered += 1
-                    if ti.static(self.has_floor):
-                        if primitive == FLOOR:
-                            shaded, fade = self._shade_floor(py, px, depth, eye, right, up, forward, focal)
-                            color += shaded
-                            covered_weight += fade - 1.0
-                    for b, ball in ti.static(enumerate(self.balls)):
-                        if primitive == BALL_BASE - b:
-                            surface = eye + self._sample_ray(py, px, right, up, forward, focal) * depth
-                            n = (surface - vec3(ball[0])) / ball[1]
-                            uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi), ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
-                            color += self._lit(ball[2](uv), n)
-                    if ti.static(self.has_triangles):
-                        if primitive < self.triangle_count:
-                            color += self._shade_triangle(primitive, q, eye, right, up, forward, focal)
-                    if ti.static(self.has_segments):
-                        if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
-                            color += self._shade_segment(primitive - self.triangle_count, q, eye, right, up,
-                                                         forward, focal)
-                    if ti.static(self.has_meshes):
-                        if self.meshes.first <= primitive < self.meshes.end:
-                            color += self._shade_mesh(primitive, q, eye, right, up, forward, focal)
-                self.sample_depth[py, px] = depth
+            floor_only = False
+            if ti.static(self.floor_per_pixel):
+                # All of a pixel's samples on the floor (much of most frames): its
+                # pattern at each sample, but the light and fade, which vary
+                # smoothly, once at the pixel's centre.
+                floor_only = True
+                for sy, sx in ti.static(ti.ndrange(s, s)):
+                    key = self.visibility[y * s + sy, x * s + sx]
+                    if key == ti.u64(EMPTY) or ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32) != FLOOR:
+                        floor_only = False
+                if floor_only:
+                    ray = vec3(0.0)
+                    albedo = vec3(0.0)
+                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                        py, px = y * s + sy, x * s + sx
+                        depth = ti.bit_cast(ti.cast(self.visibility[py, px] >> ti.u64(32), ti.u32), ti.f32)
+                        sample_ray = self._sample_ray(py, px, right, up, forward, focal)
+                        ground = eye + sample_ray * depth
+                        albedo += self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile)
+                        ray += sample_ray
+                        self.sample_depth[py, px] = depth
+                    ray /= s * s  # the ray through the pixel's centre (rays are affine in the sample position)
+                    centre = eye + ray * ((self.floor_height - eye.y) / ray.y)
+                    shaded, fade = self._light_floor(centre, albedo / (s * s), eye)
+                    color = shaded * (s * s)
+                    covered = s * s
+                    covered_weight = (fade - 1.0) * (s * s)
+            if not floor_only:
+                for sy, sx in ti.static(ti.ndrange(s, s)):
+                    py, px = y * s + sy, x * s + sx
+                    key = self.visibility[py, px]
+                    depth = 3.0e38
+                    if key != ti.u64(EMPTY):
+                        depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
+                        primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+                        q = vec2(px + 0.5, py + 0.5)
+                        covered += 1
+                        if ti.static(self.has_floor):
+                            if primitive == FLOOR:
+                                shaded, fade = self._shade_floor(py, px, depth, eye, right, up, forward, focal)
+                                color += shaded
+                                covered_weight += fade - 1.0
+                        for b, ball in ti.static(enumerate(self.balls)):
+                            if primitive == BALL_BASE - b:
+                                surface = eye + self._sample_ray(py, px, right, up, forward, focal) * depth
+                                n = (surface - vec3(ball[0])) / ball[1]
+                                uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi), ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
+                                color += self._lit(ball[2](uv), n)
+                        if ti.static(self.has_triangles):
+                            if primitive < self.triangle_count:
+                                color += self._shade_triangle(primitive, q, eye, right, up, forward, focal)
+                        if ti.static(self.has_segments):
+                            if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
+                                color += self._shade_segment(primitive - self.triangle_count, q, eye, right, up,
+                                                             forward, focal)
+                        if ti.static(self.has_meshes):
+                            if self.meshes.first <= primitive < self.meshes.end:
+                                color += self._shade_mesh(primitive, q, eye, right, up, forward, focal)
+                    self.sample_depth[py, px] = depth
             fb.geometry_color[y, x] = color / (s * s)
             fb.geometry_coverage[y, x] = (covered + covered_weight) / (s * s)
 
