@@ -38,7 +38,7 @@ def max_radius(height: int) -> float:
 #: Largest bounding box [px²] a streak may cover; longer ones are skipped.
 MAX_STREAK_PIXELS = 65536
 #: Below this radius [px] a sprite's footprint is normalised to its integral.
-NORMALISE_BELOW = 4.0
+NORMALISE_BELOW = 2.5
 
 
 @ti.data_oriented
