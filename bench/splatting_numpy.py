@@ -19,8 +19,9 @@ import math
 
 import numpy as np
 
+from engine.render.sprites import NEAR, NORMALISE_BELOW, max_radius
+
 F32 = np.float32
-NEAR, MAX_RADIUS, NORMALISE_BELOW = 0.05, 64.0, 4.0
 FIXED_ONE, MAX_CONTRIBUTION = 16384.0, 16.0
 CHUNK = 50_000
 
@@ -49,7 +50,7 @@ def splat(cx, cy, radius, light: np.ndarray, width: int, height: int) -> np.ndar
 def _splat_chunk(accum, cx, cy, radius, light, width, height):
     r = np.maximum(radius, F32(1.0))
     dim = (radius / r) ** 2
-    r = np.minimum(r, F32(MAX_RADIUS))
+    r = np.minimum(r, F32(max_radius(height)))
     x0 = np.maximum(np.floor(cx - r).astype(np.int64), 0)
     x1 = np.minimum(np.ceil(cx + r).astype(np.int64), width - 1)
     y0 = np.maximum(np.floor(cy - r).astype(np.int64), 0)

@@ -6,6 +6,7 @@ from PIL import Image
 
 import engine
 from engine.discovery import load_scene, preset_names
+from engine.render.camera import camera_at
 from engine.render.looks import Hidden
 from engine.run import render_sequence
 
@@ -33,7 +34,7 @@ def drawn_positions(world) -> np.ndarray:
 
 def near_mask(world, positions) -> np.ndarray:
     """Pixels within REACH of a projected position."""
-    pixels, depth = world.scene.camera.project(positions, WIDTH, HEIGHT)
+    pixels, depth = camera_at(world.scene.camera, world.time).project(positions, WIDTH, HEIGHT)
     pixels = pixels[depth > 0].astype(int)
     inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < WIDTH) & (pixels[:, 1] >= 0) & (pixels[:, 1] < HEIGHT)
     mask = np.zeros((HEIGHT, WIDTH), bool)
