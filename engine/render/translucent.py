@@ -119,6 +119,24 @@ class TranslucentRenderer:
         return x0 // TILE, x1 // TILE, y0 // TILE, y1 // TILE, x0 <= x1 and y0 <= y1
 
     @ti.func
+    def _tiles_of(self, i: ti.i32, eye: vec3, right: vec3, up: vec3, forward: vec3, focal: ti.f32):
+        """Tiles (tx0, tx1, ty0, ty1) a translucent particle ``i`` touches, its sort key
+        (view depth bits << 32 | slot: unique, so the order never depends on threads), and whether it is drawn."""
+        tx0, tx1, ty0, ty1 = 0, 0, 0, 0
+        key = ti.u64(0)
+        drawn = False
+        if self.pool.state[i] == SlotState.ALIVE:
+            k = self._kind_of(i)
+            for kk, kind in ti.static(enumerate(self.looks)):
+                if ti.static(kind.over):
+                    if k == kk:
+                        centre, z, r, reach, dim, shown = self._footprint(i, kind, eye, right, up, forward, focal)
+                        tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
+                        drawn = shown and on_screen
+                        key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
+        return tx0, tx1, ty0, ty1, key, drawn
+
+    @ti.func
     def _kind_of(self, i: ti.i32) -> ti.i32:
         k = 0
         if ti.static(self.pool.has_kind):
@@ -190,18 +208,11 @@ class TranslucentRenderer:
             self.tile_count[t] = 0
             self.tile_fill[t] = 0
         for i in range(p.capacity):
-            if p.state[i] == SlotState.ALIVE:
-                k = self._kind_of(i)
-                for kk, kind in ti.static(enumerate(self.looks)):
-                    if ti.static(kind.over):
-                        if k == kk:
-                            centre, z, r, reach, dim, drawn = self._footprint(i, kind, eye, right, up, forward,
-                                                                              focal)
-                            tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
-                            if drawn and on_screen:
-                                for ty in range(ty0, ty1 + 1):
-                                    for tx in range(tx0, tx1 + 1):
-                                        ti.atomic_add(self.tile_count[ty * self.tiles_x + tx], 1)
+            tx0, tx1, ty0, ty1, key, drawn = self._tiles_of(i, eye, right, up, forward, focal)
+            if drawn:
+                for ty in range(ty0, ty1 + 1):
+                    for tx in range(tx0, tx1 + 1):
+                        ti.atomic_add(self.tile_count[ty * self.tiles_x + tx], 1)
         # 2. Each tile's range of the entry list.
         ti.loop_config(serialize=True)
         for t in range(tiles + 1):
@@ -211,24 +222,16 @@ class TranslucentRenderer:
                 self.tile_start[t] = self.tile_start[t - 1] + self.tile_count[t - 1]
         # 3. Write each sprite's key into its tiles.
         for i in range(p.capacity):
-            if p.state[i] == SlotState.ALIVE:
-                k = self._kind_of(i)
-                for kk, kind in ti.static(enumerate(self.looks)):
-                    if ti.static(kind.over):
-                        if k == kk:
-                            centre, z, r, reach, dim, drawn = self._footprint(i, kind, eye, right, up, forward,
-                                                                              focal)
-                            tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
-                            if drawn and on_screen:
-                                key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
-                                for ty in range(ty0, ty1 + 1):
-                                    for tx in range(tx0, tx1 + 1):
-                                        t = ty * self.tiles_x + tx
-                                        e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
-                                        if e < self.entry_count:
-                                            self.entries[e] = key
-                                        else:
-                                            ti.atomic_add(self.dropped[None], 1)
+            tx0, tx1, ty0, ty1, key, drawn = self._tiles_of(i, eye, right, up, forward, focal)
+            if drawn:
+                for ty in range(ty0, ty1 + 1):
+                    for tx in range(tx0, tx1 + 1):
+                        t = ty * self.tiles_x + tx
+                        e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
+                        if e < self.entry_count:
+                            self.entries[e] = key
+                        else:
+                            ti.atomic_add(self.dropped[None], 1)
         # 4. Per tile: sort nearest first, then composite.
         for t in range(tiles):
             start = ti.min(self.tile_start[t], self.entry_count)
