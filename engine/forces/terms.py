@@ -55,3 +55,12 @@ class DragTerm:
 #: Explicit quadratic drag reverses the velocity at rate · dt = 1 and
 #: diverges at 2 (shared/NOTES.md); 0.5 keeps a factor of two in hand.
 EXPLICIT_DRAG_LIMIT = 0.5
+
+
+def flow_term(name: str, field) -> AccelerationTerm:
+    """A flow field ``field(x, t) -> vec3`` used as a force: its value is the acceleration [m/s²]."""
+
+    @ti.func
+    def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+        return field(x, t)
+    return AccelerationTerm(name, accelerate)

@@ -29,7 +29,7 @@ import taichi as ti
 
 from .. import checks
 from ..errors import EmberError
-from .terms import AccelerationTerm
+from .terms import AccelerationTerm, flow_term
 
 vec3 = ti.math.vec3
 
@@ -125,9 +125,4 @@ class Vortex:
 
     def term(self) -> AccelerationTerm:
         """The vortex as a force field: acceleration = the field's value [m/s²]."""
-        field = self.field_func()
-
-        @ti.func
-        def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
-            return field(x, t)
-        return AccelerationTerm(self.name, accelerate)
+        return flow_term(self.name, self.field_func())
