@@ -63,21 +63,10 @@ def prepare(args) -> PreviewJob:
     from .cli import parse_size
     from .playback import prepare_scene
     from .params import collect_overrides
-    from .render_job import MAX_FPS
-    from .runtime import ARCHES
+    from .render_job import MAX_FPS, playback_problems
 
     check_display()
-    problems = []
-    if args.frames is not None and args.frames <= 0:
-        problems.append(f"frames must be at least 1, got {args.frames}")
-    if args.fps is not None and not (0 < args.fps <= MAX_FPS):
-        problems.append(f"fps must be in (0, {MAX_FPS:g}], got {args.fps:g}")
-    if args.seed is not None and not (0 <= args.seed < 2**32):
-        problems.append(f"seed must be in [0, 2^32), got {args.seed}")
-    if args.arch not in ARCHES:
-        problems.append(f"unknown arch {args.arch!r}; choose one of {', '.join(ARCHES)}")
-    if args.threads is not None and args.threads < 1:
-        problems.append(f"threads must be at least 1, got {args.threads}")
+    problems = playback_problems(args)
     width = height = None
     try:
         width, height = parse_size(args.size or DEFAULT_SIZE)

@@ -58,7 +58,8 @@ class RenderJob:
     transparent: bool = False  # RGBA frames without the background
 
 
-def _option_problems(args) -> list[str]:
+def playback_problems(args) -> list[str]:
+    """What is wrong with the options ``render`` and ``preview`` share: frames, fps, seed, arch, threads."""
     from .runtime import ARCHES
 
     problems = []
@@ -72,6 +73,11 @@ def _option_problems(args) -> list[str]:
         problems.append(f"unknown arch {args.arch!r}; choose one of {', '.join(ARCHES)}")
     if args.threads is not None and args.threads < 1:
         problems.append(f"threads must be at least 1, got {args.threads}")
+    return problems
+
+
+def _option_problems(args) -> list[str]:
+    problems = playback_problems(args)
     if args.checkpoint_every is not None and args.checkpoint_every < 1:
         problems.append(f"checkpoint-every must be at least 1 frame, got {args.checkpoint_every}")
     if args.resume and args.overwrite:
