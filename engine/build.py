@@ -145,7 +145,16 @@ class World:
         if self.networks is not None:
             self.networks.place_nodes({scene.kind_index(n.kind): self._initializers[scene.kind_index(n.kind)]
                                        for n in scene.networks})
-        self.peak_alive = self.pool.alive_count()
+        self.peak_alive = self.pool.alive_count()  # the lifecycle keeps it up to date from here on
+
+    @property
+    def peak_alive(self) -> int:
+        """Most particles alive at the end of any frame so far (kept on the device: no read per frame)."""
+        return self.pool.counter(Counter.PEAK_ALIVE)
+
+    @peak_alive.setter
+    def peak_alive(self, value: int) -> None:
+        self.pool.counters[int(Counter.PEAK_ALIVE)] = int(value)
 
     def _allocate(self, scene: Scene, width: int, height: int) -> None:
         """Declare every field and compile every stage's functions (no kernel runs here)."""
@@ -305,7 +314,6 @@ class World:
             self.networks.advance(self.time)
         self.time = next_time
         self.frame += 1
-        self.peak_alive = max(self.peak_alive, self.pool.alive_count())
 
     def render(self, camera=None, transparent: bool = False) -> np.ndarray:
         """The current frame as (height, width, 3) uint8 sRGB.

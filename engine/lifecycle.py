@@ -409,4 +409,6 @@ class Lifecycle:
             p.counters[Counter.DIED] += deaths
             p.counters[Counter.SERIAL] += requests
             p.counters[Counter.EMITTED] = requests
+            p.counters[Counter.PEAK_ALIVE] = ti.max(p.counters[Counter.PEAK_ALIVE],
+                                                    p.capacity - p.free_top[None])
 

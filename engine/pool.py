@@ -41,6 +41,7 @@ class Counter(IntEnum):
     SERIAL = 3  # next spawn serial (also counts dropped requests)
     EMITTED = 4  # spawn requests handled in the last frame
     NONFINITE = 5  # particles culled because their state went NaN or Inf
+    PEAK_ALIVE = 6  # most slots owned at the end of any frame so far
 
 
 @dataclass(frozen=True)
