@@ -14,18 +14,19 @@ the same whatever the thread count.
 
 Phases, each a top-level loop (Taichi puts a barrier between them):
 
-1. count emitter events for the frame interval (serial, tiny);
-2. count each slot's child requests, and each block's requests and deaths;
-3. exclusive scans over blocks;
-4. push "quiet" deaths (no children read them) onto the free stack, so their
+1. count each slot's child requests, and each block's requests and deaths;
+2. count emitter events for the frame interval, then exclusive scans over
+   blocks (serial, tiny: one loop, so one barrier);
+3. push "quiet" deaths (no children read them) onto the free stack, so their
    slots are reusable in the same frame;
-5. spawn emitter particles; 6. spawn children of the slots counted in 2;
-7. push the parents' slots, after every child has read its parent, so a
-   child never overwrites a parent still being read;
-8. commit the stack top and the counters.
+4. spawn emitter particles; 5. spawn children of the slots counted in 1;
+6. push the parents' slots, after every child has read its parent, so a
+   child never overwrites a parent still being read (compiled only where
+   kinds have spawn rules);
+7. commit the stack top, the counters and the peak live count.
 
-A slot's children are spawned only if it asked in phase 2, so particles born
-in phases 5 and 6 never spawn in the frame they are born in.
+A slot's children are spawned only if it asked in phase 1, so particles born
+in phases 4 and 5 never spawn in the frame they are born in.
 """
 
 
@@ -40,8 +41,8 @@ from .rng import uniform01
 
 vec3 = ti.math.vec3
 
-#: Slots per scan block. Blocks are the unit of parallel work in phases 2, 5
-#: and 6; 256 keeps the serial scan over blocks short even at 10^6 slots.
+#: Slots per scan block. Blocks are the unit of parallel work in phases 1, 3,
+#: 5 and 6; 256 keeps the serial scan over blocks short even at 10^6 slots.
 BLOCK = 256
 
 #: "Never stops": a finite stand-in for infinity, which fast math may not honour.
@@ -113,7 +114,7 @@ class Lifecycle:
         self.block_requests = fields.scalar(ti.i32, self.block_count)
         self.block_quiet = fields.scalar(ti.i32, self.block_count)
         self.block_parents = fields.scalar(ti.i32, self.block_count)
-        # Children each slot asked for in phase 2; only scenes with spawn rules.
+        # Children each slot asked for in phase 1; only scenes with spawn rules.
         self.request_count = fields.scalar(ti.i32, pool.capacity) if self.has_particle_requests else None
         self.event_first = fields.scalar(ti.i32, len(events) + 1)
         # [0] requests this frame, [1] free-stack top before, [2] quiet deaths, [3] parent deaths.
@@ -158,7 +159,7 @@ class Lifecycle:
 
     @ti.func
     def _request_count(self, i: ti.i32) -> ti.i32:
-        """Children slot ``i`` asks for this frame (phase 2; phase 5 spawns exactly these)."""
+        """Children slot ``i`` asks for this frame (phase 1; phase 5 spawns exactly these)."""
         p = self.pool
         state = ti.i32(p.state[i])
         k = self._kind_of(i)
@@ -187,7 +188,7 @@ class Lifecycle:
 
     @ti.func
     def _requests_of(self, i: ti.i32) -> ti.i32:
-        """Children slot ``i`` asked for in phase 2 (0 in scenes without spawn rules)."""
+        """Children slot ``i`` asked for in phase 1 (0 in scenes without spawn rules)."""
         n = 0
         if ti.static(self.has_particle_requests):
             n = ti.max(self.request_count[i], 0)
@@ -300,7 +301,30 @@ class Lifecycle:
         """
         p = self.pool
         frame_dt = t1 - t0
-        # 1. Emitter events due in this interval (serial, one iteration).
+        # 1. Per-block particle requests and deaths. A death no child reads
+        #    ("quiet") is released before the spawns, so its slot is reusable
+        #    at once; a parent's slot only after its children have read it.
+        for b in range(self.block_count):
+            requests = 0
+            quiet = 0
+            parents = 0
+            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
+                n = 0
+                if ti.static(self.has_particle_requests):
+                    n = self._request_count(i)
+                    # -1 marks a slot phase 5 must skip: free now, or refilled later this frame.
+                    self.request_count[i] = n if p.state[i] != SlotState.FREE else -1
+                requests += n
+                if p.state[i] > SlotState.ALIVE and i >= p.reserved:
+                    if n > 0:
+                        parents += 1
+                    else:
+                        quiet += 1
+            self.block_requests[b] = requests
+            self.block_quiet[b] = quiet
+            self.block_parents[b] = parents
+        # 2. Serial, in one iteration: the emitter events due in this interval,
+        #    then exclusive scans over blocks; particle requests follow emitter events.
         for _ in range(1):
             total = 0
             for ev, event in ti.static(enumerate(self.events)):
@@ -314,30 +338,6 @@ class Lifecycle:
                     if frame == event.burst_frame:
                         total += event.burst_count
             self.event_first[self.event_count] = total
-        # 2. Per-block particle requests and deaths. A death no child reads
-        #    ("quiet") is released before the spawns, so its slot is reusable
-        #    at once; a parent's slot only after its children have read it.
-        for b in range(self.block_count):
-            requests = 0
-            quiet = 0
-            parents = 0
-            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                n = 0
-                if ti.static(self.has_particle_requests):
-                    n = self._request_count(i)
-                    # -1 marks a slot phase 6 must skip: free now, or refilled later this frame.
-                    self.request_count[i] = n if p.state[i] != SlotState.FREE else -1
-                requests += n
-                if p.state[i] > SlotState.ALIVE and i >= p.reserved:
-                    if n > 0:
-                        parents += 1
-                    else:
-                        quiet += 1
-            self.block_requests[b] = requests
-            self.block_quiet[b] = quiet
-            self.block_parents[b] = parents
-        # 3. Exclusive scans over blocks; particle requests follow emitter events.
-        for _ in range(1):
             request_run = self.event_first[self.event_count]
             quiet_run = 0
             parent_run = 0
@@ -355,8 +355,8 @@ class Lifecycle:
             self.frame_totals[1] = p.free_top[None]
             self.frame_totals[2] = quiet_run
             self.frame_totals[3] = parent_run
-        # 4. Release quiet deaths onto the free stack, in slot order. Phases
-        #    4, 6 and 7 visit only the blocks phase 2 counted something in, so
+        # 3. Release quiet deaths onto the free stack, in slot order. Phases
+        #    3, 5 and 6 visit only the blocks phase 1 counted something in, so
         #    a frame with few deaths reads the slots once, not three times.
         top_before = self.frame_totals[1]
         for b in range(self.block_count):
@@ -369,13 +369,13 @@ class Lifecycle:
                         if ti.static(self.has_particle_requests):
                             self.request_count[i] = -1
                         o += 1
-        # 5. Emitter spawns.
+        # 4. Emitter spawns.
         top = top_before + self.frame_totals[2]
         serial_base = ti.u32(p.counters[Counter.SERIAL])
         for j in range(self.event_first[self.event_count]):
             self._spawn_from_emitter(j, top, serial_base, t0, frame_dt)
-        # 6. Children of particles, in slot order. Only slots occupied in
-        #    phase 2 take part;
+        # 5. Children of particles, in slot order. Only slots occupied in
+        #    phase 1 take part;
         #    particles born in this pass wait for the next frame.
         #    A block without requests is skipped: its slots would spawn nothing
         #    (and a slot whose contact flag is set always requests).
@@ -389,10 +389,11 @@ class Lifecycle:
                     for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
                         if self.request_count[i] >= 0:
                             j += self._spawn_children(i, j, top, serial_base, frame_dt)
-        # 7. Release the parents, after every child has read its parent.
+        # 6. Release the parents, after every child has read its parent
+        #    (only kinds with spawn rules have parents).
         requests = self.frame_totals[0]
         granted = ti.min(requests, top)
-        for b in range(self.block_count):
+        for b in range(self.block_count if ti.static(self.has_particle_requests) else 0):
             if self._in_block(self.block_parents, b, self.frame_totals[3]) > 0:
                 o = top - granted + self.block_parents[b]
                 for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
@@ -400,7 +401,7 @@ class Lifecycle:
                         p.free_stack[o] = i
                         p.state[i] = ti.u8(SlotState.FREE)
                         o += 1
-        # 8. Commit.
+        # 7. Commit.
         for _ in range(1):
             deaths = self.frame_totals[2] + self.frame_totals[3]
             p.free_top[None] = top - granted + self.frame_totals[3]

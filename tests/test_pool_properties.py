@@ -57,7 +57,9 @@ def test_lifecycle_keeps_the_books_for_any_pool_state(lifecycle_world, slots, or
     pool.kind.from_numpy(kinds)
     pool.free_stack.from_numpy(stack)
     pool.free_top[None] = len(free)
-    pool.counters.from_numpy(np.array([0, 0, 0, serial, 0, 0], np.int64))
+    counters = np.zeros(len(Counter), np.int64)
+    counters[Counter.SERIAL] = serial
+    pool.counters.from_numpy(counters)
     pool.age.from_numpy(np.zeros(CAPACITY, np.float32))
     pool.lifespan.from_numpy(np.ones(CAPACITY, np.float32))
     pool.check_invariants()
