@@ -211,7 +211,7 @@ class Framebuffer:
                 covered = 1.0 - through
                 shown = aces_filmic(light * exposure + glow)
                 if covered > 1.0 / 255.0:
-                    shown = covered * aces_filmic((light * exposure + glow) / covered)
+                    shown = covered * aces_filmic((light * exposure + glow) * (1.0 / ti.max(covered, 1.0 / 255.0)))
                 alpha = ti.min(ti.max(covered, shown.max()), 1.0)
                 if alpha >= 0.5 / 255.0:  # colour under an alpha that rounds to 0 stays black
                     levels = self._encode(ti.min(shown / alpha, 1.0))
