@@ -88,7 +88,7 @@ class PillowAnimation(FrameSink):
         self.dither = dither
         self._frames: list[np.ndarray] = []
 
-    def _consume(self, index: int, image: np.ndarray) -> None:
+    def _handle(self, index: int, image: np.ndarray) -> None:
         if self.name == "gif" and image.shape[2] != 3:
             raise EmberError("GIF frames are RGB: GIF's on-off transparency cannot hold soft alpha")
         self._frames.append(np.ascontiguousarray(image))

@@ -108,7 +108,7 @@ class ContactSheet(FrameSink):
         if index in self.wanted:
             self.tiles[index] = shrink(image)
 
-    def _consume(self, index: int, image: np.ndarray) -> None:
+    def _handle(self, index: int, image: np.ndarray) -> None:
         if index in self.wanted:
             self.tiles[index] = shrink(image)
 

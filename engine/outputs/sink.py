@@ -17,11 +17,11 @@ carries the final name. A process killed outright leaves at most the
 from __future__ import annotations
 
 import os
-import queue
-import threading
 from pathlib import Path
 
 import numpy as np
+
+from ..frame_queue import FrameQueue
 
 
 def partial_path(path: Path) -> Path:
@@ -30,8 +30,8 @@ def partial_path(path: Path) -> Path:
     return path.with_name(path.name + ".tmp")
 
 
-class FrameSink:
-    """Base of the single-file outputs; subclasses define :meth:`_consume` and :meth:`_encode`.
+class FrameSink(FrameQueue):
+    """Base of the single-file outputs; subclasses define :meth:`_handle` and :meth:`_encode`.
 
     Attributes:
         path: the final file.
@@ -43,13 +43,15 @@ class FrameSink:
     name = "file"
 
     def __init__(self, path: Path, planned: int, depth: int = 4):
+        super().__init__(f"{self.name}-writer", 1, depth)  # one worker: frames are consumed in order
         self.path = Path(path)
         self.planned = planned
-        self.frames_written = 0
         self.finished = False
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._work, name=f"{self.name}-writer", daemon=True)
+
+    @property
+    def frames_written(self) -> int:
+        """Frames consumed so far."""
+        return self.handled
 
     @property
     def partial(self) -> Path:
@@ -60,12 +62,11 @@ class FrameSink:
     def __enter__(self) -> "FrameSink":
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.partial.unlink(missing_ok=True)
-        self._thread.start()
+        self._start()
         return self
 
     def __exit__(self, kind, value, traceback) -> None:
-        self._queue.put(None)
-        self._thread.join()
+        self._stop()
         if kind is not None or self._error is not None:
             self._abandon()
             if kind is None:
@@ -80,18 +81,6 @@ class FrameSink:
             self._abandon()
             raise
 
-    def put(self, index: int, image: np.ndarray) -> None:
-        """Queue frame ``index``: (H, W, 3) or (H, W, 4) uint8; blocks while ``depth`` frames wait."""
-        if self._error is not None:
-            raise self._error
-        self._queue.put((index, image))
-
-    def flush(self) -> None:
-        """Wait until every queued frame is consumed; re-raise an error of the background thread."""
-        self._queue.join()
-        if self._error is not None:
-            raise self._error
-
     def report(self) -> str:
         """One line for the render summary."""
         if not self.finished:
@@ -103,12 +92,12 @@ class FrameSink:
 
     # -- subclasses -------------------------------------------------------------
 
-    def _consume(self, index: int, image: np.ndarray) -> None:
+    def _handle(self, index: int, image: np.ndarray) -> None:
         """Take one frame (background thread)."""
         raise NotImplementedError
 
     def _encode(self, partial: Path) -> None:
-        """Complete the file at ``partial`` from what :meth:`_consume` gathered (main thread)."""
+        """Complete the file at ``partial`` from what :meth:`_handle` gathered (main thread)."""
         raise NotImplementedError
 
     def _ready(self) -> bool:
@@ -118,25 +107,8 @@ class FrameSink:
     def _close_encoder(self) -> None:
         """Release an encoder left open when the file is abandoned."""
 
-    # -- background thread ------------------------------------------------------
-
     def _abandon(self) -> None:
         try:
             self._close_encoder()
         finally:
             self.partial.unlink(missing_ok=True)
-
-    def _work(self) -> None:
-        while True:
-            item = self._queue.get()
-            try:
-                if item is None:
-                    return
-                if self._error is None:
-                    try:
-                        self._consume(*item)
-                        self.frames_written += 1
-                    except BaseException as error:  # reported on the main thread
-                        self._error = error
-            finally:
-                self._queue.task_done()

@@ -78,7 +78,7 @@ class Mp4Video(FrameSink):
         writer.send(None)  # starts ffmpeg
         return writer
 
-    def _consume(self, index: int, image: np.ndarray) -> None:
+    def _handle(self, index: int, image: np.ndarray) -> None:
         if image.shape[2] != 3:
             raise EmberError("MP4 frames have no alpha channel")
         if self._writer is None:

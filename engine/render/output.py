@@ -22,13 +22,13 @@ the number of threads.
 from __future__ import annotations
 
 import os
-import queue
 import struct
-import threading
 import zlib
 from pathlib import Path
 
 import numpy as np
+
+from ..frame_queue import FrameQueue
 
 try:  # ISA-L's deflate: about 4.5x zlib's speed at level 1 here, and as small
     from isal import isal_zlib as _deflate_library
@@ -112,7 +112,7 @@ def write_png(path: Path, image: np.ndarray) -> None:
     os.replace(temporary, path)
 
 
-class FrameWriter:
+class FrameWriter(FrameQueue):
     """Writes numbered frames into ``directory`` on ``threads`` background threads.
 
     Use as a context manager; leaving it waits for every queued frame and
@@ -121,52 +121,22 @@ class FrameWriter:
     """
 
     def __init__(self, directory: Path, depth: int = 4, threads: int = ENCODER_THREADS):
+        super().__init__("frame-writer", threads, depth)
         self.directory = Path(directory)
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._lock = threading.Lock()
-        self._threads = [threading.Thread(target=self._work, name=f"frame-writer-{k}", daemon=True)
-                         for k in range(max(1, threads))]
-        self.written = 0
+
+    @property
+    def written(self) -> int:
+        """Frames on disk so far."""
+        return self.handled
 
     def __enter__(self) -> "FrameWriter":
-        for thread in self._threads:
-            thread.start()
+        self._start()
         return self
 
     def __exit__(self, *exc) -> None:
-        for _ in self._threads:
-            self._queue.put(None)
-        for thread in self._threads:
-            thread.join()
+        self._stop()
         if self._error is not None and exc[0] is None:
             raise self._error
 
-    def put(self, index: int, image: np.ndarray) -> None:
-        """Queue frame ``index``; blocks while ``depth`` frames are waiting."""
-        if self._error is not None:
-            raise self._error
-        self._queue.put((index, image))
-
-    def flush(self) -> None:
-        """Wait until every queued frame is on disk; re-raise a write error."""
-        self._queue.join()
-        if self._error is not None:
-            raise self._error
-
-    def _work(self) -> None:
-        while True:
-            item = self._queue.get()
-            try:
-                if item is None:
-                    return
-                if self._error is None:
-                    try:
-                        write_png(frame_path(self.directory, item[0]), item[1])
-                        with self._lock:
-                            self.written += 1
-                    except BaseException as error:  # reported on the main thread
-                        with self._lock:
-                            self._error = self._error or error
-            finally:
-                self._queue.task_done()
+    def _handle(self, index: int, image: np.ndarray) -> None:
+        write_png(frame_path(self.directory, index), image)
