@@ -11,9 +11,11 @@ back before tone mapping with weight ``strength``.
 
 Cost is kept small by working at reduced resolution: the tight blur at a
 quarter of the image's size, the wide one at a sixteenth, each separable
-(a horizontal and a vertical pass), the two summed at the tight level. Three
-launches a frame, all gathers:
-deterministic.
+(a horizontal and a vertical pass), the two summed at the tight level. One
+launch a frame (Taichi runs a kernel's top-level loops in order), all
+gathers: deterministic. Where the framebuffer holds nothing but additive
+light, the bright pass reads only the blocks whose row spans that light
+reached (:meth:`engine.render.framebuffer.Framebuffer.span_lit`).
 """
 
 
@@ -119,49 +121,36 @@ class BloomStage:
         return [f"render: bloom above {self.threshold:g}, two blurs at 1/{STEP} and 1/{STEP * STEP} size"]
 
     def run(self, exposure: float) -> None:
-        self._bright(exposure)
-        self._blur_rows()
-        self._blur_columns()
+        """Both blurred levels of the framebuffer's light this frame (the framebuffer is left as it is)."""
+        self._run(exposure)
 
     @ti.kernel
-    def _bright(self, exposure: ti.f32):
+    def _run(self, exposure: ti.f32):
+        # Taichi orders the top-level loops of a kernel: each reads what the ones before completed.
         fb = self.framebuffer
         for y, x in self.tight:
             total = vec3(0.0)
-            for dy, dx in ti.ndrange(STEP, STEP):
-                py, px = ti.min(y * STEP + dy, fb.height - 1), ti.min(x * STEP + dx, fb.width - 1)
-                light = fb.radiance(py, px) * exposure
-                peak = light.max()
-                if peak > self.threshold:
-                    total += light * ((peak - self.threshold) / peak)
+            if self._reached(y, x):
+                for dy, dx in ti.ndrange(STEP, STEP):
+                    py, px = ti.min(y * STEP + dy, fb.height - 1), ti.min(x * STEP + dx, fb.width - 1)
+                    light = fb.radiance(py, px) * exposure
+                    peak = light.max()
+                    if peak > self.threshold:
+                        total += light * ((peak - self.threshold) / peak)
             self.tight[y, x] = total / (STEP * STEP)
-        for y, x in self.wide:  # Taichi orders top-level loops: tight is complete here
+        for y, x in self.wide:
             total = vec3(0.0)
             for dy, dx in ti.ndrange(STEP, STEP):
                 total += self.tight[ti.min(y * STEP + dy, self.tight_shape[0] - 1),
                                     ti.min(x * STEP + dx, self.tight_shape[1] - 1)]
             self.wide[y, x] = total / (STEP * STEP)
-
-    @ti.func
-    def _blur(self, source: ti.template(), weights: ti.template(), taps: ti.template(), y: ti.i32, x: ti.i32,
-              dy: ti.template(), dx: ti.template()) -> vec3:
-        h, w = source.shape
-        total = source[y, x] * weights[0]
-        for k in range(1, taps + 1):
-            ya, xa = ti.min(y + k * dy, h - 1), ti.min(x + k * dx, w - 1)
-            yb, xb = ti.max(y - k * dy, 0), ti.max(x - k * dx, 0)
-            total += (source[ya, xa] + source[yb, xb]) * weights[k]
-        return total
-
-    @ti.kernel
-    def _blur_rows(self):
+        # Blurring only rows with light in reach would save a third of this
+        # launch, but any branch around the blur lets fast math reassociate its
+        # sum differently: glow a bit off, and now and then a pixel a level off.
         for y, x in self.tight:
             self.tight_blur[y, x] = self._blur(self.tight, self.tight_weights, self.tight_taps, y, x, 0, 1)
         for y, x in self.wide:
             self.wide_blur[y, x] = self._blur(self.wide, self.wide_weights, self.wide_taps, y, x, 0, 1)
-
-    @ti.kernel
-    def _blur_columns(self):
         for y, x in self.tight:
             self.tight[y, x] = self._blur(self.tight_blur, self.tight_weights, self.tight_taps, y, x, 1, 0)
         for y, x in self.wide:
@@ -175,6 +164,32 @@ class BloomStage:
             for dy, dx in ti.static(ti.ndrange(2, 2)):
                 peak = ti.max(peak, self.tight_blur[ti.min(y + dy, h - 1), ti.min(x + dx, w - 1)].max())
             self.lit[y, x] = ti.u8(peak > GLOW_FLOOR)
+
+    @ti.func
+    def _reached(self, y: ti.i32, x: ti.i32) -> ti.i32:
+        """Whether block (y, x) may hold light: always where a layer other than additive light exists."""
+        fb = self.framebuffer
+        reached = 1
+        if ti.static(not (fb.has_geometry or fb.has_over)):
+            # Dark unless light reached a span holding its first or last column in one of its rows.
+            first = fb.span_of(ti.min(x * STEP, fb.width - 1))
+            last = fb.span_of(ti.min(x * STEP + STEP - 1, fb.width - 1))
+            reached = 0
+            for dy in ti.static(range(STEP)):
+                row = ti.min(y * STEP + dy, fb.height - 1)
+                reached |= fb.span_lit(row, first) | fb.span_lit(row, last)
+        return reached
+
+    @ti.func
+    def _blur(self, source: ti.template(), weights: ti.template(), taps: ti.template(), y: ti.i32, x: ti.i32,
+              dy: ti.template(), dx: ti.template()) -> vec3:
+        h, w = source.shape
+        total = source[y, x] * weights[0]
+        for k in range(1, taps + 1):
+            ya, xa = ti.min(y + k * dy, h - 1), ti.min(x + k * dx, w - 1)
+            yb, xb = ti.max(y - k * dy, 0), ti.max(x - k * dx, 0)
+            total += (source[ya, xa] + source[yb, xb]) * weights[k]
+        return total
 
     @ti.func
     def _bilinear(self, level: ti.template(), y: ti.i32, x: ti.i32) -> vec3:
@@ -194,6 +209,19 @@ class BloomStage:
         top = level[y0, x0] * (1.0 - fx) + level[y0, x1] * fx
         bottom = level[y1, x0] * (1.0 - fx) + level[y1, x1] * fx
         return top * (1.0 - fy) + bottom * fy
+
+    @ti.func
+    def glows_within(self, y: ti.i32, begin: ti.i32, end: ti.i32) -> ti.i32:
+        """Whether :meth:`glow` may be non-zero at any of the pixels ``begin`` to ``end`` - 1 of row ``y``."""
+        half = ti.static(STEP // 2)
+        h, w = ti.static(self.tight_shape)
+        y0 = ti.min(ti.max(y - half, 0) // STEP, h - 1)
+        first = ti.min(ti.max(begin - half, 0) // STEP, w - 1)
+        last = ti.min(ti.max(end - 1 - half, 0) // STEP, w - 1)
+        glows = 0
+        for x0 in range(first, last + 1):
+            glows |= ti.i32(self.lit[y0, x0])
+        return glows
 
     @ti.func
     def glow(self, y: ti.i32, x: ti.i32) -> vec3:

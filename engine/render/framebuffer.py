@@ -7,6 +7,15 @@ frame is bit-identical whatever order threads add in (float atomics are not;
 filmic tone curve, encodes sRGB with a tiny deterministic dither against
 banding, and clears the accumulator, in one launch (plus bloom's, where a
 scene glows).
+
+Most pixels of most frames show only the background, whose dithered 8-bit
+image depends on nothing but the background, the exposure and the mode: it
+is made once (the backdrop), each frame starts as a copy of it on the host
+(one memcpy), and the resolve writes only the pixels something covers,
+straight into that NumPy array, so no copy of the image follows. ``add``
+marks the row spans it lights, so spans nothing lit are passed over without
+reading the accumulator (all of them are read where an opaque or translucent
+layer covers the frame, since those passes write every pixel).
 """
 
 
@@ -24,6 +33,9 @@ vec3 = ti.math.vec3
 FIXED_ONE = 16384.0
 #: Largest single contribution, so no pixel can wrap (8000 sprites at the cap).
 MAX_CONTRIBUTION = 16.0
+#: Pixels of a row that share one "lit" mark: a sprite's few pixels mark one or
+#: two spans; the resolve and the bloom pass over spans nothing lit.
+SPAN = 32
 
 
 @ti.func
@@ -97,6 +109,10 @@ class Framebuffer:
         grid = np.linspace(0.0, 1.0, SRGB_TABLE_SIZE + 1)
         fields.fill(self.srgb_table, (255.0 * srgb_encode(grid)).astype(np.float32))
         fields.fill(self.tone, tone_table())
+        self.spans = span_count(width)
+        self.backdrop = None  # the image of the background alone (see _backdrop_for)
+        self.backdrop_key = None
+        self.frame = None  # the image of the last resolve
 
     @staticmethod
     def layout(width: int, height: int, geometry: bool = False, over: bool = False) -> list:
@@ -109,7 +125,7 @@ class Framebuffer:
             layout += [(spec("geometry_color", ti.f32, (3,)), pixels), (spec("geometry_coverage", ti.f32), pixels)]
         if over:
             layout.append((spec("over", ti.f32, (4,)), pixels))
-        layout += [(spec("image", ti.u8, (3,)), pixels), (spec("alpha", ti.u8), pixels),
+        layout += [(spec("lit", ti.u8), (height, span_count(width))),
                    (spec("srgb_table", ti.f32), SRGB_TABLE_SIZE + 1),
                    (spec("background_levels", ti.f32, (3,)), height), (spec("tone", ti.f32), TONE_SIZE + 1)]
         return layout
@@ -123,6 +139,8 @@ class Framebuffer:
     def clear(self):
         for y, x in self.accum:
             self.accum[y, x] = ti.Vector([0, 0, 0])
+        for y, s in self.lit:
+            self.lit[y, s] = ti.u8(0)
 
     @ti.func
     def add(self, y: ti.i32, x: ti.i32, light: vec3):
@@ -132,11 +150,28 @@ class Framebuffer:
             for c in ti.static(range(3)):
                 if units[c] > 0:
                     ti.atomic_add(self.accum[y, x][c], units[c])
+            # Every thread that marks a span writes the same 1: no order can change the result.
+            self.lit[y, self.span_of(x)] = ti.u8(1)
 
     @ti.func
-    def _layers(self, y: ti.i32, x: ti.i32):
-        """Light in front of the background (linear) and the share of the background still seen."""
-        light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
+    def span_of(self, x: ti.i32) -> ti.i32:
+        """The span that holds column ``x``."""
+        return x // SPAN
+
+    @ti.func
+    def span_lit(self, y: ti.i32, s: ti.i32) -> ti.i32:
+        """Whether ``add`` reached span ``s`` (pixels ``s · SPAN`` on) of row ``y`` since the last resolve."""
+        return ti.i32(self.lit[y, s])
+
+    @ti.func
+    def _layers(self, y: ti.i32, x: ti.i32, lit: ti.i32):
+        """Light in front of the background (linear) and the share of the background still seen.
+
+        ``lit`` 0: the span holding (y, x) is known unlit, so the accumulator is not read.
+        """
+        light = vec3(0.0)
+        if lit:
+            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
         through = 1.0
         if ti.static(self.has_geometry):
             light += self.geometry_color[y, x]
@@ -150,7 +185,7 @@ class Framebuffer:
     @ti.func
     def radiance(self, y: ti.i32, x: ti.i32) -> vec3:
         """Linear light of pixel (y, x) without the background (what may glow)."""
-        light, _through = self._layers(y, x)
+        light, _through = self._layers(y, x, 1)
         return light
 
     @ti.func
@@ -182,60 +217,125 @@ class Framebuffer:
     def resolve(self, bottom, top, exposure: float, transparent: bool = False, clock: StageClock = NO_CLOCK) -> None:
         """Tone-map every layer over a vertical background gradient (``bottom`` to ``top``), then clear.
 
-        With ``transparent`` the background is left out and ``alpha`` holds
-        each pixel's opacity; ``image`` then holds straight (unpremultiplied)
+        With ``transparent`` the background is left out and the image has a
+        fourth channel, each pixel's opacity, over straight (unpremultiplied)
         colour. ``clock`` times the bloom and the resolve.
         """
         if self.has_bloom:
             with clock.stage("bloom"):
                 self.bloom.run(exposure)
         with clock.stage("resolve"):
-            self._resolve(bottom, top, exposure, int(transparent))
+            frame = self._backdrop_for(bottom, top, exposure, transparent).copy()
+            self._resolve(bottom, top, exposure, int(transparent), frame)
+            self.frame = frame
+
+    def _backdrop_for(self, bottom, top, exposure: float, transparent: bool) -> np.ndarray:
+        """The image of the background alone, made again only when what it depends on changes."""
+        key = (tuple(float(c) for c in bottom), tuple(float(c) for c in top), float(exposure), bool(transparent))
+        if key != self.backdrop_key:
+            self.backdrop = np.empty((self.height, self.width, 4 if transparent else 3), np.uint8)
+            self._paint_backdrop(bottom, top, exposure, int(transparent), self.backdrop)
+            self.backdrop_key = key
+        return self.backdrop
+
+    @ti.func
+    def _dithered(self, y: ti.i32, x: ti.i32, levels: vec3) -> vec3:
+        """8-bit levels with a dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding."""
+        noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
+        return ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0)
+
+    @ti.func
+    def _store(self, image: ti.template(), y: ti.i32, x: ti.i32, levels: vec3, alpha: ti.f32,
+               transparent: ti.i32):
+        shown = self._dithered(y, x, levels)
+        for k in ti.static(range(3)):
+            image[y, x, k] = ti.cast(shown[k], ti.u8)
+        if transparent:
+            image[y, x, 3] = ti.cast(ti.math.clamp(alpha * 255.0 + 0.5, 0.0, 255.0), ti.u8)
 
     @ti.kernel
-    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32):
+    def _paint_backdrop(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32,
+                        image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
         for y in range(self.height):
-            # Most pixels of many frames show only the background: its levels,
-            # once per row, spare them the display transform.
             t = 1.0 - (ti.f32(y) + 0.5) / self.height
             self.background_levels[y] = self._display((bottom + (top - bottom) * t) * exposure)
-        for y, x in self.accum:
-            light, through = self._layers(y, x)
-            glow = vec3(0.0)
-            if ti.static(self.has_bloom):
-                glow = self.bloom.glow(y, x)
+        for y, x in ti.ndrange(self.height, self.width):
+            # Over nothing a transparent pixel is black and clear (see _resolve_pixel).
             levels = vec3(0.0)
-            alpha = 1.0
-            if transparent:
-                # Over nothing: covered light is tone-mapped as the straight
-                # colour it is (light / coverage) and premultiplied back;
-                # uncovered light (additive glow) is its own opacity, its
-                # brightest channel, so it composites as light.
+            if not transparent:
+                levels = self.background_levels[y]
+            self._store(image, y, x, levels, 0.0, transparent)
+
+    @ti.kernel
+    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32,
+                 image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
+        for y, s in ti.ndrange(self.height, self.spans):  # spans in parallel, each span's pixels in order
+            begin, end = s * SPAN, ti.min(s * SPAN + SPAN, self.width)
+            lit = self.span_lit(y, s)
+            # Where no layer but the accumulator exists, a span nothing lit
+            # and no glow reaches is the backdrop already.
+            busy = lit
+            if ti.static(self.has_geometry or self.has_over):
+                busy = 1
+            if ti.static(self.has_bloom):
+                if self.bloom.glows_within(y, begin, end):
+                    busy = 1
+            if busy:
+                self.lit[y, s] = ti.u8(0)
+                for x in range(begin, end):
+                    self._resolve_pixel(y, x, lit, bottom, top, exposure, transparent, image)
+
+    @ti.func
+    def _resolve_pixel(self, y: ti.i32, x: ti.i32, lit: ti.i32, bottom: ti.template(), top: ti.template(),
+                       exposure: ti.f32, transparent: ti.i32, image: ti.template()):
+        """Write pixel (y, x) unless it shows the background alone (the backdrop has it), and clear it."""
+        light, through = self._layers(y, x, lit)
+        glow = vec3(0.0)
+        if ti.static(self.has_bloom):
+            glow = self.bloom.glow(y, x)
+        if transparent:
+            # Over nothing: covered light is tone-mapped as the straight
+            # colour it is (light / coverage) and premultiplied back;
+            # uncovered light (additive glow) is its own opacity, its
+            # brightest channel, so it composites as light.
+            if not (light.max() == 0.0 and light.min() == 0.0 and through == 1.0 and glow.max() == 0.0
+                    and glow.min() == 0.0):
                 covered = 1.0 - through
                 shown = aces_filmic(light * exposure + glow)
                 if covered > 1.0 / 255.0:
                     shown = covered * aces_filmic((light * exposure + glow) * (1.0 / ti.max(covered, 1.0 / 255.0)))
                 alpha = ti.min(ti.max(covered, shown.max()), 1.0)
+                levels = vec3(0.0)
                 if alpha >= 0.5 / 255.0:  # colour under an alpha that rounds to 0 stays black
                     levels = self._encode(ti.min(shown / alpha, 1.0))
-            elif light.max() == 0.0 and through == 1.0 and glow.max() == 0.0:
-                levels = self.background_levels[y]
-            else:
-                t = 1.0 - (ti.f32(y) + 0.5) / self.height
-                background = bottom + (top - bottom) * t
-                levels = self._display((light + background * through) * exposure + glow)
-            # Dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding.
-            noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
-            self.image[y, x] = ti.cast(ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0), ti.u8)
-            if transparent:
-                self.alpha[y, x] = ti.cast(ti.math.clamp(alpha * 255.0 + 0.5, 0.0, 255.0), ti.u8)
-            self.accum[y, x] = ti.Vector([0, 0, 0])
-            if ti.static(self.has_over):
-                self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
+                self._store(image, y, x, levels, alpha, transparent)
+        elif not (light.max() == 0.0 and through == 1.0 and glow.max() == 0.0):
+            # The gradient is evaluated here (bottom and top passed by reference,
+            # not copied at the call) rather than once per span: fast math then
+            # sums gradient and light in the order it always has, and frames
+            # stay bit-identical to those the resolve made before the backdrop.
+            t = 1.0 - (ti.f32(y) + 0.5) / self.height
+            background = bottom + (top - bottom) * t
+            self._store(image, y, x, self._display((light + background * through) * exposure + glow), 1.0,
+                        transparent)
+        if lit:
+            held = self.accum[y, x]
+            if held[0] != 0 or held[1] != 0 or held[2] != 0:
+                self.accum[y, x] = ti.Vector([0, 0, 0])
+        if ti.static(self.has_over):
+            self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
 
     def to_numpy(self, transparent: bool = False) -> np.ndarray:
-        """(height, width, 3) uint8 sRGB, or (height, width, 4) with straight alpha."""
-        rgb = self.image.to_numpy()
-        if not transparent:
-            return rgb
-        return np.dstack([rgb, self.alpha.to_numpy()])
+        """The last resolve's image: (height, width, 3) uint8 sRGB, or (height, width, 4) with straight alpha.
+
+        The resolve wrote it into this array, which the framebuffer does not
+        touch again: the next resolve starts a new one.
+        """
+        if self.frame is None or self.frame.shape[2] != (4 if transparent else 3):
+            raise ValueError(f"no {'transparent' if transparent else 'opaque'} frame resolved yet")
+        return self.frame
+
+
+def span_count(width: int) -> int:
+    """Spans of ``SPAN`` pixels across a row ``width`` pixels wide, the last one possibly shorter."""
+    return -(-width // SPAN)
