@@ -57,6 +57,7 @@ def scene() -> Scene:
         emitters=emit_a + emit_b,
         capacity=2 * STARS + 2,
         gravity=(0.0, 0.0, 0.0),
+        # 7002 bodies: the default method walks the Barnes-Hut tree, about a tenth of the direct sum's time
         gravitation=Gravitation(tuple(k.name for k in kinds), constant=G, softening=SOFTENING),
         fps=30.0,
         substeps=2,

@@ -24,7 +24,9 @@ from engine import (
     Sphere,
     Uniform,
 )
-from engine.sim.forces.gravitation import pair_force_scalar
+from engine.report.gravitation import disk_pair
+from engine.sim.barnes_hut import GROUP_BODIES
+from engine.sim.forces.gravitation import OPENING_ANGLE, TREE_FROM_BODIES, pair_force_scalar
 
 vec3 = ti.math.vec3
 U = 2.0 ** -24  # float32 unit roundoff
@@ -36,6 +38,15 @@ def body_scene(count, gravitation, kinds=None, emitters=None, fps=30.0, substeps
                                     velocity=Uniform((-0.5,) * 3, (0.5,) * 3), bursts=(Burst(0.0, count),)),)
     return Scene(name="bodies", description="", kinds=kinds, emitters=emitters, capacity=max(count, 1),
                  gravity=(0.0, 0.0, 0.0), gravitation=gravitation, fps=fps, substeps=substeps, **extra)
+
+
+def direct_accelerations(x, m, eps, g=1.0):
+    """(n, 3) float64 a_i = Σ_j G m_j r_ij / (|r_ij|² + ε²)^{3/2}, and (n,) Σ_j of the terms' magnitudes."""
+    x, m = x.astype(np.float64), m.astype(np.float64)
+    r = x[None, :, :] - x[:, None, :]
+    s2 = (r * r).sum(-1) + eps * eps
+    w = np.where(s2 > 0.0, g * m[None, :] / np.where(s2 > 0.0, s2, 1.0) ** 1.5, 0.0)
+    return (w[..., None] * r).sum(1), (w * np.sqrt((r * r).sum(-1))).sum(1)
 
 
 def state(world):
@@ -78,8 +89,8 @@ def test_total_momentum_is_conserved_to_rounding():
     The bound sums that over bodies and steps. The impulses the bodies receive,
     Σ m_i |Δv_i|, are checked to be far larger, so the forces are not negligible."""
     n, eps, g = 512, 0.05, 1.0e-2
-    world = engine.build(body_scene(n, Gravitation(("star",), constant=g, softening=eps), fps=60.0, substeps=1),
-                         16, 9)
+    world = engine.build(body_scene(n, Gravitation(("star",), constant=g, softening=eps, method="direct"), fps=60.0,
+                                    substeps=1), 16, 9)
     world.step()
     x, v, m = (a.astype(np.float64) for a in state(world))
     p0 = (m[:, None] * v).sum(axis=0)
@@ -180,7 +191,7 @@ kind = ParticleKind("star", mass=Uniform(0.5, 2.0))
 scene = Scene(name="bodies", description="", kinds=(kind,), capacity=700, gravity=(0.0, 0.0, 0.0),
               emitters=(Emitter("star", shape=Sphere(radius=1.0, surface=False),
                                 velocity=Uniform((-0.5,) * 3, (0.5,) * 3), bursts=(Burst(0.0, 700),)),),
-              gravitation=Gravitation(("star",), constant=0.05, softening=0.05), substeps=3)
+              gravitation=Gravitation(("star",), constant=0.05, softening=0.05, method=sys.argv[3]), substeps=3)
 world = engine.build(scene, 16, 9, integrator=sys.argv[2])
 for _ in range(10):
     world.step()
@@ -188,11 +199,15 @@ print(hashlib.sha256(world.pool.position.to_numpy().tobytes() + world.pool.veloc
 """
 
 
-@pytest.mark.parametrize("integrator", ["symplectic-euler", "velocity-verlet"])
-def test_stage_state_is_identical_with_one_and_two_threads(integrator):
+@pytest.mark.parametrize("integrator, method", [("symplectic-euler", "direct"), ("velocity-verlet", "direct"),
+                                                ("velocity-verlet", "tree")])
+def test_stage_state_is_identical_with_one_and_two_threads(integrator, method):
     """700 bodies over 10 frames in separate processes with 1 and 2 worker threads:
-    the same bits, because each body's sum has a fixed order whatever the schedule."""
-    hashes = [subprocess.run([sys.executable, "-c", STATE_HASH, str(threads), integrator], check=True,
+    the same bits, because each body's sum has a fixed order whatever the schedule
+    (the tree's too: a serial build, then each body's terms in the tree's order;
+    velocity Verlet runs both of the stage's tree kernels, the force pass and the
+    substep)."""
+    hashes = [subprocess.run([sys.executable, "-c", STATE_HASH, str(threads), integrator, method], check=True,
                              capture_output=True, text=True).stdout.split()[-1] for threads in (1, 2)]
     assert hashes[0] == hashes[1]
 
@@ -216,6 +231,146 @@ def test_checkpoint_restore_continues_the_bodies_bit_for_bit(tmp_path, integrato
             world.step()
         runs.append(world.pool.position.to_numpy().tobytes() + world.pool.velocity.to_numpy().tobytes())
     assert runs[0] == runs[1]
+
+
+@pytest.fixture(scope="module")
+def disk_pair_at_rest():
+    """A disk pair of 2 × 400 stars and its nuclei, emitted and not yet moved, under the tree:
+    the world (which owns the fields), its gravitation stage, the exact (float64)
+    accelerations and the sums of the pair terms' magnitudes."""
+    world = engine.build(disk_pair(802, "tree", substeps=2), 16, 9)
+    world.lifecycle.run(0, 0.0, world.frame_dt)
+    stage = world.gravitation
+    stage.force_pass(True)
+    slots = stage.slots()
+    exact, magnitudes = direct_accelerations(world.pool.position.to_numpy()[slots],
+                                             world.pool.mass.to_numpy()[slots], 0.2)
+    return world, stage, exact, magnitudes
+
+
+def tree_accelerations(stage, theta):
+    stage.tree.set_opening_angle(theta)
+    try:
+        return stage.force_pass(True).astype(np.float64)
+    finally:
+        stage.tree.set_opening_angle(stage.spec.opening_angle)
+
+
+def relative_rms(a, exact):
+    return math.sqrt(((a - exact) ** 2).sum() / (exact ** 2).sum())
+
+
+def monopole_bounds(tree, g=1.0):
+    """(n,) bound [m/s²] on each body's force error, in body order: the walk of the
+    tree's groups, redone here, summing for every node a group accepts the bound of
+    Salmon & Warren ("Skeletons from the treecode closet", J. Comput. Phys. 111, 136,
+    1994, eq. 29 with p = 1: the monopole about the centre of mass has no dipole)
+
+        |Δa| ≤ G / (d² (1 − b/d)²) · (3 B₂ / d² − 2 B₃ / d³),
+
+    d the body's distance to the node's centre of mass, b the farthest of the
+    node's bodies from it, B_k = Σ m_j |x_j − x_c|^k. It is Newton's kernel; the
+    Plummer kernel's expansion is Newton's at √(d² + ε²) > d, so it holds there
+    too (the test's ε = 0.2 is as large as the nodes). Opened leaves add nothing:
+    their pairs are exact."""
+    bodies, nodes = (int(c) for c in tree.tree_counts[None])
+    source = tree.tree_source.to_numpy().astype(np.float64)
+    point, body = source[:nodes], source[tree.first_body:tree.first_body + bodies]
+    link = tree.node_link.to_numpy()[:nodes]
+    opening2 = link[:, 3].view(np.float32)
+    first = link[:, 1]
+    end = np.where(link[:, 0] < nodes, first[np.minimum(link[:, 0], nodes - 1)], bodies)  # subtrees are runs
+    moments = np.zeros((nodes, 3))  # b, B2, B3
+    for j in range(nodes):
+        members = body[first[j]:end[j]]
+        distance = np.linalg.norm(members[:, :3] - point[j, :3], axis=1)
+        moments[j] = distance.max(), (members[:, 3] * distance ** 2).sum(), (members[:, 3] * distance ** 3).sum()
+    low, high = tree.group_low.to_numpy(), tree.group_high.to_numpy()
+    sorted_bound = np.zeros(bodies)
+    for group in range((bodies + GROUP_BODIES - 1) // GROUP_BODIES):
+        rows = slice(group * GROUP_BODIES, min(bodies, (group + 1) * GROUP_BODIES))
+        j = 0
+        while j < nodes:
+            centre = point[j, :3]
+            gap = np.maximum(np.maximum(low[group] - centre, centre - high[group]), 0.0)
+            if opening2[j] < gap @ gap:
+                d = np.linalg.norm(centre - body[rows, :3], axis=1)
+                b, b2, b3 = moments[j]
+                assert np.all(b < d)  # the criterion keeps every accepted node's bodies closer to it than the body
+                sorted_bound[rows] += g / (d * d * (1.0 - b / d) ** 2) * (3.0 * b2 / d ** 2 - 2.0 * b3 / d ** 3)
+                j = link[j, 0]
+            else:
+                j = link[j, 0] if link[j, 2] > 0 else j + 1
+    bound = np.zeros(bodies)
+    bound[tree.tree_order.to_numpy()[:bodies]] = sorted_bound
+    return bound
+
+
+def test_tree_force_is_within_the_monopole_error_bound(disk_pair_at_rest):
+    """At the default θ every body's force error is below the sum of the
+    Salmon-Warren bounds of the nodes its group took as one body (see
+    monopole_bounds), plus float32 rounding: a sum of K terms is within
+    γ_K Σ |term| of exact (γ_K = K u / (1 − K u), Higham 2002, eq. 4.4), K at
+    most the n bodies plus the few roundings of each term, doubled because a
+    monopole term's own inputs (centre of mass, mass) are rounded sums too.
+    Measured: errors 0.08 of the bound in the median, 0.32 at most; the bound
+    is 0.35 % of |a| in the median, so it says something, and thirty times the
+    rounding allowance, so the bound and not the allowance holds the errors."""
+    _world, stage, exact, magnitudes = disk_pair_at_rest
+    a = tree_accelerations(stage, OPENING_ANGLE)
+    n = len(a)
+    bound = monopole_bounds(stage.tree)
+    rounding = 2.0 * (n + 8) * U / (1 - (n + 8) * U) * magnitudes
+    error = np.linalg.norm(a - exact, axis=1)
+    assert np.all(error <= bound + rounding)
+    assert np.median(bound / np.linalg.norm(exact, axis=1)) < 0.01
+    assert np.median(bound) > 10 * np.median(rounding)
+
+
+def test_tree_converges_to_the_direct_sum_as_the_opening_angle_shrinks(disk_pair_at_rest):
+    """The monopole's first neglected term is the quadrupole, of relative size
+    (b/d)² ≤ θ² (b ≤ size for the nodes accepted at d > size / θ), so halving θ
+    should cut the error about fourfold: measured 4.3, 4.8, 7.1 from θ = 0.8 to
+    0.1 (RMS 4.4e-4 to 3.0e-6 of |a|). Each halving must cut it at least
+    2.5-fold, and at θ = 0.01, where only nodes a hundred sizes away act as one
+    body, the tree is the direct sum to float32 rounding (measured 2.4e-7)."""
+    _world, stage, exact, _ = disk_pair_at_rest
+    errors = [relative_rms(tree_accelerations(stage, theta), exact) for theta in (0.8, 0.4, 0.2, 0.1)]
+    assert all(coarse > 2.5 * fine for coarse, fine in zip(errors, errors[1:]))
+    assert relative_rms(tree_accelerations(stage, 0.01), exact) < 1e-6
+
+
+def test_momentum_drift_under_the_tree_is_bounded():
+    """A body and a distant node do not pull each other equally under the tree,
+    so total momentum drifts, unlike the direct sum's (rounding only). Over 30
+    frames (1 s) of the disk pair with 2 × 300 stars at the default θ, the
+    largest |ΔP| was measured at 1.4e-3 of Σ m|v| (the galaxy preset, 7002
+    bodies over its 12 s: see the README); the bound allows three times that.
+    That it moves at all (above 1e-5, a hundred times the direct sum's
+    rounding here) shows the test watches the tree."""
+    world = engine.build(disk_pair(602, "tree", substeps=2), 16, 9)
+    world.step()
+
+    def momentum():
+        mask = world.pool.live_mask()
+        v, m = world.pool.velocity.to_numpy()[mask].astype(np.float64), world.pool.mass.to_numpy()[mask]
+        return (m[:, None] * v).sum(axis=0), (m * np.linalg.norm(v, axis=1)).sum()
+
+    p0, scale = momentum()
+    drift = 0.0
+    for _ in range(30):
+        world.step()
+        drift = max(drift, np.abs(momentum()[0] - p0).max() / scale)
+    assert 1e-5 < drift < 3 * 1.4e-3
+
+
+def test_auto_walks_the_tree_from_the_crossover_on():
+    spec = Gravitation(("star",))
+    assert spec.method == "auto" and spec.opening_angle == OPENING_ANGLE
+    assert not spec.tree_for(TREE_FROM_BODIES - 1) and spec.tree_for(TREE_FROM_BODIES)
+    assert not spec.uses_tree(TREE_FROM_BODIES - 1) and spec.uses_tree(TREE_FROM_BODIES)
+    assert Gravitation(("star",), method="tree").tree_for(2)
+    assert not Gravitation(("star",), method="direct").uses_tree(10 ** 6)
 
 
 def test_lone_body_moves_exactly_like_a_free_particle():
@@ -267,6 +422,11 @@ def test_bad_gravitation_is_refused_before_building():
         Gravitation(("a",), constant=-1.0)
     with pytest.raises(EmberError, match="softening"):
         Gravitation(("a",), softening=-0.1)
+    with pytest.raises(EmberError, match="method must be one of auto, direct, tree, got 'treee'; did you mean"):
+        Gravitation(("a",), method="treee")
+    for theta in (0.0, 1.5, math.nan):
+        with pytest.raises(EmberError, match="opening_angle"):
+            Gravitation(("a",), opening_angle=theta)
     with pytest.raises(EmberError, match="unknown particle kind 'planet'"):
         body_scene(4, Gravitation(("planet",)))
     with pytest.raises(EmberError, match="supports the integrators"):

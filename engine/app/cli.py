@@ -74,10 +74,12 @@ def _add_show(commands) -> None:
 
 
 def _add_report(commands) -> None:
-    parser = commands.add_parser("report", help="integrators' error against run time, and their stability")
+    parser = commands.add_parser("report", help="integrators' error against run time, and their stability; "
+                                 "the gravitation tree's force error against its time")
     parser.set_defaults(handler=_report)
     parser.add_argument("--out", default="renders/report", help="output folder (default renders/report)")
-    parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter drift runs (about a minute)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer repeats, shorter drift runs, gravitation up to 1e4 bodies (about two minutes)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
 
 

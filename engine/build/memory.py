@@ -116,7 +116,7 @@ def estimate_bytes(scene: Scene, width: int, height: int, integrator: str | None
     events = sum(e.event_count for e in scene.emitters)
     total += layout_bytes(Lifecycle.layout(capacity, events, any(k.spawn_rules for k in scene.kinds)))
     if scene.gravitation is not None:
-        total += layout_bytes(GravitationStage.layout(capacity))
+        total += layout_bytes(GravitationStage.layout(capacity, scene.gravitation))
     total += layout_bytes(MeshInstances.slot_layout(capacity, any(k.tumbles for k in scene.kinds)))
     topology = network_topology(scene)
     if topology is not None:

@@ -83,7 +83,8 @@ UNITS: dict[str, str] = {
     "Vortex.strength": "m/s as air, m/s² as force", "CurlNoise.strength": "m/s as air, m/s² as force",
     "CurlNoise.scale": "m", "CurlNoise.speed": "m/s", "Vortex.inflow": "m/s as air, m/s² as force",
     "Vortex.updraft": "m/s as air, m/s² as force", "Vortex.flare": "m per m of height",
-    "Vortex.inflow_depth": "m", "Gravitation.constant": "m³/(kg·s²)", "OrbitingDisk.gm": "m³/s²",
+    "Vortex.inflow_depth": "m", "Gravitation.constant": "m³/(kg·s²)", "Gravitation.opening_angle": "size / distance",
+    "OrbitingDisk.gm": "m³/s²",
     "OrbitingDisk.inner": "m",
 }
 

@@ -13,11 +13,17 @@ frame runs
      (:meth:`engine.sim.motion.Solver.substep_particle`: the scene's integrator
      with gravity, force fields and drag, colliders, kill box, lifespan), and
      the packing of (x, m) for the next force pass;
-   - gravitate: every body gathers the pair forces of all others, O(N²),
-     tiled: a thread takes a block of bodies and sweeps the packed bodies in
-     tiles that stay in L1 cache, eight bodies of its block in registers at a
-     time. Each body sums its pairs in ascending body order whatever the
-     number of threads, with no atomics, so results are bitwise reproducible.
+   - gravitate, direct: every body gathers the pair forces of all others,
+     O(N²), tiled: a thread takes a block of bodies and sweeps the packed
+     bodies in tiles that stay in L1 cache, eight bodies of its block in
+     registers at a time. Each body sums its pairs in ascending body order
+     whatever the number of threads, with no atomics, so results are bitwise
+     reproducible.
+   - gravitate, tree (``Gravitation.method``): a serial loop builds the
+     Barnes-Hut octree of the bodies (:mod:`engine.sim.barnes_hut`), then
+     groups of 16 neighbouring bodies walk it in parallel, each body summing
+     its terms in the tree's fixed order: bitwise reproducible too, but a
+     body and a distant group no longer pull each other exactly equally.
 
 The gravitational kick brackets the scene integrator's step: for symplectic
 Euler v += a_g dt before the step (the force sum is a(x_n), as in the
@@ -31,8 +37,9 @@ import numpy as np
 import taichi as ti
 
 from engine.errors import EmberError
-from engine.sim import fields
-from engine.sim.forces.gravitation import Gravitation, pair_force_scalar
+from engine.sim import barnes_hut, fields
+from engine.sim.barnes_hut import GROUP_BODIES, BarnesHutTree
+from engine.sim.forces.gravitation import TREE_FROM_BODIES, Gravitation, pair_force_scalar
 from engine.sim.motion import Solver
 from engine.sim.pool import ParticlePool, SlotState
 
@@ -85,12 +92,19 @@ class GravitationStage:
         self.kick_after = 1.0 - self.kick_before
         self.substeps, self.dt = solver.substeps, solver.dt
         self.g, self.eps2 = float(spec.constant), float(spec.softening) ** 2
-        fields.allocate(self, self.layout(pool.capacity))
+        fields.allocate(self, self.body_layout(pool.capacity))
+        self.tree = BarnesHutTree(pool.capacity, spec.opening_angle) if spec.uses_tree(pool.capacity) else None
 
     @staticmethod
-    def layout(capacity: int) -> list:
-        """Every field of the stage for a pool of ``capacity`` slots, as (FieldSpec, shape) pairs."""
+    def body_layout(capacity: int) -> list:
         return [(spec, capacity) for spec in BODY_FIELDS] + [(fields.FieldSpec("body_count", ti.i32), ())]
+
+    @staticmethod
+    def layout(capacity: int, spec: Gravitation) -> list:
+        """Every field of the stage for a pool of ``capacity`` slots, as (FieldSpec, shape) pairs
+        (the tree's only where ``spec`` may walk it)."""
+        tree = barnes_hut.layout(capacity) if spec.uses_tree(capacity) else []
+        return GravitationStage.body_layout(capacity) + tree
 
     def state_fields(self) -> dict[str, ti.Field]:
         """None of its own: each frame compacts the bodies afresh and recomputes their
@@ -99,9 +113,15 @@ class GravitationStage:
 
     def stage_names(self) -> list[str]:
         kinds = ", ".join(m.name for _k, m in self.kind_motions)
+        direct = "Plummer-softened pairs, tiled O(N²) gather"
+        tree = (f"Barnes-Hut octree, monopoles, θ = {self.spec.opening_angle:g}, rebuilt every force pass "
+                f"(serial), walked by groups of {GROUP_BODIES}")
+        method = {"direct": direct, "tree": tree,
+                  "auto": f"{direct} below {TREE_FROM_BODIES} bodies, else {tree}"}[self.spec.method]
+        if self.tree is None:
+            method = direct
         names = [f"gravitation: compact bodies of {kinds} (slot order)",
-                 f"gravitation: Plummer-softened pairs, tiled O(N²) gather (G = {self.g:g}, "
-                 f"ε = {self.spec.softening:g} m)"]
+                 f"gravitation: {method} (G = {self.g:g}, ε = {self.spec.softening:g} m)"]
         for _k, motion in self.kind_motions:
             names += [f"{motion.name}: {s}" for s in motion.stage_names]
         return names
@@ -170,7 +190,29 @@ class GravitationStage:
             self.body_moved[k] = ti.u8(moved and alive)
 
     @ti.func
-    def _gravitate(self, kick: ti.f32):
+    def _gravitate(self, kick: ti.f32, tree: ti.template()):
+        """The bodies' accelerations by the tree or the direct sum, then v_i += kick · a_i."""
+        if ti.static(tree):
+            self._gravitate_tree(kick)
+        else:
+            self._gravitate_direct(kick)
+
+    @ti.func
+    def _gravitate_tree(self, kick: ti.f32):
+        """a_i from the Barnes-Hut tree: one serial loop builds it, one parallel loop walks it."""
+        g, eps2 = ti.static(self.g, self.eps2)
+        self.tree.build(self.body_point, self.body_count[None], self.body_acceleration)
+        for group in range(self.tree.group_count()):
+            first, count, ax, ay, az = self.tree.group_acceleration(group, g, eps2)
+            for u in range(count):
+                k = self.tree.tree_order[first + u]
+                a = vec3(ax[u], ay[u], az[u])
+                self.body_acceleration[k] = a
+                if kick != 0.0 and self.body_moved[k]:
+                    self.pool.velocity[self.body_slot[k]] += kick * a
+
+    @ti.func
+    def _gravitate_direct(self, kick: ti.f32):
         """a_i = Σ_j F_ij / m_i for every body (tiled gather), then v_i += kick · a_i."""
         n = self.body_count[None]
         g, eps2 = ti.static(self.g, self.eps2)
@@ -214,29 +256,46 @@ class GravitationStage:
                     self.pool.velocity[i] += kick * a
 
     @ti.kernel
-    def _force_pass(self):
-        self._gravitate(0.0)
+    def _force_pass(self, tree: ti.template()):
+        self._gravitate(0.0, tree)
 
     @ti.kernel
-    def _substep(self, t: ti.f32):
+    def _substep(self, t: ti.f32, tree: ti.template()):
         if ti.static(self.kick_after == 0.0):  # symplectic Euler: a(x_n), then the step
-            self._gravitate(0.0)
+            self._gravitate(0.0, tree)
             self._move(t)
         else:  # velocity Verlet: half kick, step, a(x_{n+1}), half kick
             self._move(t)
-            self._gravitate(ti.static(self.kick_after * self.dt))
+            self._gravitate(ti.static(self.kick_after * self.dt), tree)
 
     # -- run ------------------------------------------------------------------
 
     def advance(self, t0: float) -> None:
         """One frame from ``t0`` [s]: compact, then one launch per substep (velocity Verlet
-        adds a force pass at the start: substeps + 1 O(N²) passes, against substeps)."""
-        if self._compact() == 0:
+        adds a force pass at the start: substeps + 1 force passes, against substeps). The
+        method is chosen for the frame from its living bodies (``Gravitation.method``)."""
+        bodies = self._compact()
+        if bodies == 0:
             return
+        tree = self.tree is not None and self.spec.tree_for(bodies)
         if self.kick_after != 0.0:
-            self._force_pass()  # a(x_0) for the first half kick
+            self._force_pass(tree)  # a(x_0) for the first half kick
         for s in range(self.substeps):
-            self._substep(t0 + s * self.dt)
+            self._substep(t0 + s * self.dt, tree)
+
+    def force_pass(self, tree: bool | None = None) -> np.ndarray:
+        """Compact the living bodies and compute their accelerations at the present positions,
+        moving nothing: by the tree if ``tree`` (the scene's own choice for their number if
+        ``None``). Returns :meth:`accelerations`."""
+        bodies = self._compact()
+        if tree is None:
+            tree = self.tree is not None and self.spec.tree_for(bodies)
+        if tree and self.tree is None:
+            raise EmberError("this gravitation stage has no tree (method 'direct', or 'auto' with "
+                             f"fewer than {TREE_FROM_BODIES} slots)")
+        if bodies:
+            self._force_pass(tree)
+        return self.accelerations()
 
     def accelerations(self) -> np.ndarray:
         """(n, 3) float32 gravitational acceleration [m/s²] of the bodies at the last force pass,
