@@ -105,7 +105,7 @@ def run(count: int, effort: Effort, width: int, height: int) -> dict:
     start = world.time
 
     def engine_update():
-        world.solver.advance(start)
+        world.particles.move(start)
 
     update_s = median_seconds(engine_update, effort)
     # The engine's whole frame (lifecycle and motion) beside the counterparts, in turn.

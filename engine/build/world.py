@@ -32,6 +32,7 @@ from engine.sim import fields
 from engine.sim.creation import compile_initializer, constant_or_none
 from engine.sim.distributions import Constant
 from engine.sim.fields import FieldArena
+from engine.sim.frame import FramePath, ParticleFrame
 from engine.sim.gravitation import GravitationStage, check_integrator
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
 from engine.sim.lifecycle import ChildRule, EmissionEvent, Lifecycle
@@ -52,10 +53,11 @@ class World:
     """
 
     def __init__(self, scene: Scene, width: int, height: int, seed: int | None = None,
-                 integrator: str = DEFAULT_INTEGRATOR):
+                 integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO):
         if integrator not in INTEGRATORS:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
-        check_build(scene, width, height, seed, ti.lang.impl.current_cfg().arch.name, integrator)
+        arch = ti.lang.impl.current_cfg().arch.name
+        check_build(scene, width, height, seed, arch, integrator)
         check_geometry(scene)
         if scene.gravitation is not None:
             check_integrator(integrator)  # before any field is declared
@@ -74,6 +76,8 @@ class World:
         with self.arena:
             self._allocate(scene, width, height)
         self.arena.release_with(self)
+        # How the particles' lifecycle and motion are launched: decided here, once, for this arch.
+        self.particles = ParticleFrame(self.lifecycle, self.solver, frame_path, arch)
         self.seed[None] = np.uint32(scene.seed if seed is None else seed)
         self.pool.reset(self.networks.node_count if self.networks is not None else 0)
         if self.networks is not None:
@@ -246,10 +250,7 @@ class World:
         """Advance one frame: create and destroy, then move through the substeps."""
         next_time = (self.frame + 1) * self.frame_dt
         clock = self.clock
-        with clock.stage("lifecycle"):
-            self.lifecycle.run(self.frame, self.time, next_time)
-        with clock.stage("motion"):
-            self.solver.advance(self.time)
+        self.particles.advance(self.frame, self.time, next_time, clock)  # the stages "lifecycle" and "motion"
         if self.gravitation is not None:
             with clock.stage("gravitation"):
                 self.gravitation.advance(self.time)
@@ -308,6 +309,10 @@ def _with_attributes(kind, extra: dict):
 
 
 def build(scene: Scene, width: int = 640, height: int = 360, seed: int | None = None,
-          integrator: str = DEFAULT_INTEGRATOR) -> World:
-    """Allocate and compile ``scene`` for images of ``width`` × ``height``; ``ti.init`` first."""
-    return World(scene, width, height, seed, integrator)
+          integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO) -> World:
+    """Allocate and compile ``scene`` for images of ``width`` × ``height``; ``ti.init`` first.
+
+    ``frame_path`` forces how the particles' frame is launched (:class:`engine.sim.frame.FramePath`;
+    the default picks by backend and pool size); every path gives the same frames.
+    """
+    return World(scene, width, height, seed, integrator, frame_path)

@@ -16,17 +16,27 @@ Phases, each a top-level loop (Taichi puts a barrier between them):
 
 1. count each slot's child requests, and each block's requests and deaths;
 2. count emitter events for the frame interval, then exclusive scans over
-   blocks (serial, tiny: one loop, so one barrier);
+   blocks (tiny, serialized: it runs on the launching thread, without
+   waking the thread pool);
 3. push "quiet" deaths (no children read them) onto the free stack, so their
    slots are reusable in the same frame;
 4. spawn emitter particles; 5. spawn children of the slots counted in 1;
 6. push the parents' slots, after every child has read its parent, so a
-   child never overwrites a parent still being read (compiled only where
-   kinds have spawn rules);
-7. commit the stack top, the counters and the peak live count.
+   child never overwrites a parent still being read (5 and 6 compiled only
+   where kinds have spawn rules);
+7. commit the stack top, the counters and the peak live count (serialized).
 
 A slot's children are spawned only if it asked in phase 1, so particles born
 in phases 4 and 5 never spawn in the frame they are born in.
+
+A frame with nothing to create or destroy skips the pass (:meth:`Lifecycle.needed`):
+no emitter event can fall in it (the host knows the schedule), the scene
+has no trails, and the PENDING counter is clear. Motion raises PENDING when
+a particle dies or records a contact, and the commit leaves it raised after
+a frame with requests, so that the next pass runs and zeroes EMITTED. A
+skipped pass would have changed nothing else: every other counter would add
+zero, the stack and the states stay as they are, and the pass's own fields
+are rewritten before they are read.
 """
 
 
@@ -105,6 +115,10 @@ class Lifecycle:
         self.events = events
         self.rules_by_kind = rules_by_kind
         self.has_particle_requests = any(rules_by_kind)
+        # A trail's requests follow its parent's age, which the host does not see: such scenes never skip.
+        self.has_trails = any(r.is_trail for rules in rules_by_kind for r in rules)
+        self.rate_windows = [(e.start, e.stop) for e in events if e.is_rate]
+        self.burst_frames = {e.burst_frame for e in events if not e.is_rate}
         self.kinds_with_rules = [(k, rules) for k, rules in enumerate(rules_by_kind) if rules]
         self.event_count = len(events)
         emitted = {e.kind_index: e.initialize for e in events}
@@ -139,6 +153,24 @@ class Lifecycle:
         go by frame number, so emitters keep no accumulators.
         """
         return {}
+
+    def scheduled(self, frame: int, t0: float, t1: float) -> bool:
+        """Whether frame ``frame``, [t0, t1) [s], runs the pass whatever the particles did: a
+        burst falls in it, a rate emitter is on during it, or the scene has trails.
+
+        Host-side and conservative: the kernel compares float32 times, rounded
+        by 6e-8 relative, so a rate emitter counts from a little before its
+        start to a little after its stop.
+        """
+        if self.has_trails or frame in self.burst_frames:
+            return True
+        slack = 1e-5 * (1.0 + abs(t0) + abs(t1))
+        return any(t1 + slack > start and t0 - slack < stop for start, stop in self.rate_windows)
+
+    def needed(self, frame: int, t0: float, t1: float) -> bool:
+        """Whether the pass can change any field in this frame: :meth:`scheduled`, or PENDING
+        raised (one scalar read of the device). When not, skipping it changes nothing."""
+        return self.scheduled(frame, t0, t1) or self.pool.counter(Counter.PENDING) != 0
 
     def stage_names(self) -> list[str]:
         names = [f"emit: {e.label}" for e in self.events]
@@ -340,6 +372,8 @@ class Lifecycle:
             self.block_parents[b] = parents
         # 2. Serial, in one iteration: the emitter events due in this interval,
         #    then exclusive scans over blocks; particle requests follow emitter events.
+        #    A serialized loop runs on the launching thread: no wake of the thread pool.
+        ti.loop_config(serialize=True)
         for _ in range(1):
             total = 0
             for ev, event in ti.static(enumerate(self.events)):
@@ -408,15 +442,18 @@ class Lifecycle:
         #    (only kinds with spawn rules have parents).
         requests = self.frame_totals[0]
         granted = ti.min(requests, top)
-        for b in range(self.block_count if ti.static(self.has_particle_requests) else 0):
-            if self._in_block(self.block_parents, b, self.frame_totals[3]) > 0:
-                o = top - granted + self.block_parents[b]
-                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
-                    if p.state[i] > SlotState.ALIVE and i >= p.reserved:
-                        p.free_stack[o] = i
-                        p.state[i] = ti.u8(SlotState.FREE)
-                        o += 1
-        # 7. Commit.
+        if ti.static(self.has_particle_requests):
+            for b in range(self.block_count):
+                if self._in_block(self.block_parents, b, self.frame_totals[3]) > 0:
+                    o = top - granted + self.block_parents[b]
+                    for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
+                        if p.state[i] > SlotState.ALIVE and i >= p.reserved:
+                            p.free_stack[o] = i
+                            p.state[i] = ti.u8(SlotState.FREE)
+                            o += 1
+        # 7. Commit, serialized as phase 2. PENDING stays raised after a frame
+        #    with requests: the next pass must run, to zero EMITTED.
+        ti.loop_config(serialize=True)
         for _ in range(1):
             deaths = self.frame_totals[2] + self.frame_totals[3]
             p.free_top[None] = top - granted + self.frame_totals[3]
@@ -427,4 +464,5 @@ class Lifecycle:
             p.counters[Counter.EMITTED] = requests
             p.counters[Counter.PEAK_ALIVE] = ti.max(p.counters[Counter.PEAK_ALIVE],
                                                     p.capacity - p.free_top[None])
+            p.counters[Counter.PENDING] = ti.i64(requests > 0)
 

@@ -95,7 +95,11 @@ class Solver:
     @ti.func
     def store_particle(self, i: ti.i32, motion: ti.template(), x: vec3, v: vec3, age: ti.f32, fate: ti.i32,
                        touched: ti.i32):
-        """Write particle i back, culling it (and counting it) if its state is not finite."""
+        """Write living particle i back, culling it (and counting it) if its state is not finite.
+
+        A death or a recorded contact raises PENDING, so the next lifecycle
+        pass runs (:mod:`engine.sim.lifecycle`).
+        """
         p = self.pool
         if is_finite_state(x, v):
             p.position[i] = x
@@ -105,9 +109,13 @@ class Solver:
             ti.atomic_add(p.counters[Counter.NONFINITE], 1)
         if ti.static(p.has_age):
             p.age[i] = age
+        asks = ti.i32(fate != SlotState.ALIVE)
         if ti.static(p.has_contact and motion.records_contact):
             p.contact[i] = ti.u8(touched)
-        p.state[i] = ti.u8(fate)
+            asks |= touched
+        if asks:
+            p.state[i] = ti.u8(fate)  # still ALIVE otherwise, as it was
+            p.mark_pending()
 
     @ti.func
     def _advance(self, i: ti.i32, motion: ti.template(), t0: ti.f32):
@@ -129,13 +137,31 @@ class Solver:
             x, v, age, fate, touched = self.substep_particle(motion, x, v, m, t0 + s * dt, age, life, fate, touched)
         self.store_particle(i, motion, x, v, age, fate, touched)
 
-    def advance(self, t0: float) -> None:
-        """One frame from time ``t0`` [s]: ``substeps`` × (forces, integrate, collide, age)."""
+    def advance(self, t0: float, serial: bool = False) -> None:
+        """One frame from time ``t0`` [s]: ``substeps`` × (forces, integrate, collide, age);
+        with ``serial``, on the launching thread (small pools on the CPU)."""
         if self.moving:
-            self._advance_all(t0)
+            if serial:
+                self._advance_serial(t0)
+            else:
+                self._advance_all(t0)
 
     @ti.kernel
     def _advance_all(self, t0: ti.f32):
+        self._advance_slots(t0)
+
+    @ti.kernel
+    def _advance_serial(self, t0: ti.f32):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            self._advance_slots(t0)
+
+    @ti.func
+    def _advance_slots(self, t0: ti.template()):
+        """Every living particle: a parallel loop at a kernel's top level, a serial one nested in
+        a serial loop. ``t0`` is a template, not a copy: a copy made at a kernel's top level is
+        a temporary the loop loads, and fast math then orders the substep's sums otherwise
+        than with the argument itself, which changes the bits (:mod:`engine.sim.frame`)."""
         p = self.pool
         for i in range(p.capacity):
             if p.state[i] == SlotState.ALIVE:

@@ -42,6 +42,7 @@ class Counter(IntEnum):
     EMITTED = 4  # spawn requests handled in the last frame
     NONFINITE = 5  # particles culled because their state went NaN or Inf
     PEAK_ALIVE = 6  # most slots owned at the end of any frame so far
+    PENDING = 7  # 1 while the next lifecycle pass has work: a death, a contact to spawn on, EMITTED to zero
 
 
 @dataclass(frozen=True)
@@ -165,6 +166,16 @@ class ParticlePool:
         for c in range(self.counters.shape[0]):
             self.counters[c] = 0
         self.free_top[None] = self.capacity - reserved
+
+    @ti.func
+    def mark_pending(self):
+        """Raise the PENDING counter: the next lifecycle pass has work (see :mod:`engine.sim.lifecycle`).
+
+        Read first, so that once raised the counter's cache line stays shared
+        between threads however many particles die in a frame.
+        """
+        if self.counters[Counter.PENDING] == 0:
+            self.counters[Counter.PENDING] = 1
 
     def alive_count(self) -> int:
         """Slots not on the free stack."""
