@@ -223,71 +223,87 @@ class BarnesHutTree:
                 k = ti.i32(self.tree_sort[0, s][2])
                 self.tree_order[s] = k
                 self.tree_source[self.first_body + s] = points[k]
-            # 4. nodes depth first from a stack of (first, end, level, parent) runs
-            nodes, top = 0, 0
-            if count > 0:
-                self.tree_stack[0] = ivec4(0, count, 0, -1)
-                top = 1
-            while top > 0:
-                top -= 1
-                run = self.tree_stack[top]
-                first, end, level = run[0], run[1], run[2]
-                while level < LEVELS and end - first > LEAF_BODIES and \
-                        self._digit(first, level) == self._digit(end - 1, level):
-                    level += 1  # all in one octant: no single-child node
-                node = nodes
-                nodes += 1
-                self.node_parent[node] = run[3]
-                self.tree_source[node] = vec4(0.0)
-                self.node_low[node], self.node_high[node] = vec3(FAR), vec3(-FAR)
-                leaf = 0
-                if end - first <= LEAF_BODIES or level == LEVELS:
-                    leaf = end - first
-                else:  # push the octants last first, so the first is built next
-                    stop = end
-                    for back in range(8):
-                        octant = 7 - back
-                        lo, hi = first, stop  # first sorted body of digit >= octant in [first, stop)
-                        while lo < hi:
-                            mid = (lo + hi) // 2
-                            if self._digit(mid, level) < octant:
-                                lo = mid + 1
-                            else:
-                                hi = mid
-                        if lo < stop:
-                            self.tree_stack[top] = ivec4(lo, stop, level + 1, node)
-                            top += 1
-                        stop = lo
-                self.node_link[node] = ivec4(1, first, leaf, 0)  # skip holds the subtree's size until step 5
-            # 5. masses, centres, boxes and skip pointers, children before parents
-            inverse_theta = 1.0 / self.tree_opening_angle[None]
-            for back in range(nodes):
-                node = nodes - 1 - back
-                link = self.node_link[node]
-                acc, lo, hi = self.tree_source[node], self.node_low[node], self.node_high[node]
-                for s in range(link[1], link[1] + link[2]):  # a leaf's bodies (none for an inner node)
-                    q = self.tree_source[self.first_body + s]
-                    acc += vec4(q[3] * q.xyz, q[3])
-                    lo, hi = ti.min(lo, q.xyz), ti.max(hi, q.xyz)
-                parent = self.node_parent[node]
-                if parent >= 0:
-                    self.tree_source[parent] += acc
-                    self.node_low[parent] = ti.min(self.node_low[parent], lo)
-                    self.node_high[parent] = ti.max(self.node_high[parent], hi)
-                    self.node_link[parent][0] += link[0]
-                centre = acc.xyz / acc[3]
-                size = ti.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
-                radius = size * inverse_theta + (centre - 0.5 * (lo + hi)).norm()
-                self.tree_source[node] = vec4(centre, acc[3])
-                self.node_low[node], self.node_high[node] = lo, hi
-                self.node_link[node] = ivec4(node + link[0], link[1], link[2], ti.bit_cast(radius * radius, ti.i32))
-            for group in range((count + GROUP_BODIES - 1) // GROUP_BODIES):
-                lo, hi = vec3(FAR), vec3(-FAR)
-                for s in range(group * GROUP_BODIES, ti.min(group * GROUP_BODIES + GROUP_BODIES, count)):
-                    x = self.tree_source[self.first_body + s].xyz
-                    lo, hi = ti.min(lo, x), ti.max(hi, x)
-                self.group_low[group], self.group_high[group] = lo, hi
+            # 4. nodes depth first; 5. their masses, centres, boxes and skip pointers
+            nodes = self._build_nodes(count)
+            self._sum_nodes(nodes)
+            self._group_boxes(count)
             self.tree_counts[None] = ti.Vector([count, nodes])
+
+    @ti.func
+    def _build_nodes(self, count: ti.i32) -> ti.i32:
+        """Step 4: the nodes over the ``count`` sorted bodies, depth first from a stack of
+        (first, end, level, parent) runs; returns how many."""
+        nodes, top = 0, 0
+        if count > 0:
+            self.tree_stack[0] = ivec4(0, count, 0, -1)
+            top = 1
+        while top > 0:
+            top -= 1
+            run = self.tree_stack[top]
+            first, end, level = run[0], run[1], run[2]
+            while level < LEVELS and end - first > LEAF_BODIES and \
+                    self._digit(first, level) == self._digit(end - 1, level):
+                level += 1  # all in one octant: no single-child node
+            node = nodes
+            nodes += 1
+            self.node_parent[node] = run[3]
+            self.tree_source[node] = vec4(0.0)
+            self.node_low[node], self.node_high[node] = vec3(FAR), vec3(-FAR)
+            leaf = 0
+            if end - first <= LEAF_BODIES or level == LEVELS:
+                leaf = end - first
+            else:  # push the octants last first, so the first is built next
+                stop = end
+                for back in range(8):
+                    octant = 7 - back
+                    lo, hi = first, stop  # first sorted body of digit >= octant in [first, stop)
+                    while lo < hi:
+                        mid = (lo + hi) // 2
+                        if self._digit(mid, level) < octant:
+                            lo = mid + 1
+                        else:
+                            hi = mid
+                    if lo < stop:
+                        self.tree_stack[top] = ivec4(lo, stop, level + 1, node)
+                        top += 1
+                    stop = lo
+            self.node_link[node] = ivec4(1, first, leaf, 0)  # skip holds the subtree's size until step 5
+        return nodes
+
+    @ti.func
+    def _sum_nodes(self, nodes: ti.i32):
+        """Step 5: every node's mass, centre of mass, box and skip pointer, children before parents."""
+        inverse_theta = 1.0 / self.tree_opening_angle[None]
+        for back in range(nodes):
+            node = nodes - 1 - back
+            link = self.node_link[node]
+            acc, lo, hi = self.tree_source[node], self.node_low[node], self.node_high[node]
+            for s in range(link[1], link[1] + link[2]):  # a leaf's bodies (none for an inner node)
+                q = self.tree_source[self.first_body + s]
+                acc += vec4(q[3] * q.xyz, q[3])
+                lo, hi = ti.min(lo, q.xyz), ti.max(hi, q.xyz)
+            parent = self.node_parent[node]
+            if parent >= 0:
+                self.tree_source[parent] += acc
+                self.node_low[parent] = ti.min(self.node_low[parent], lo)
+                self.node_high[parent] = ti.max(self.node_high[parent], hi)
+                self.node_link[parent][0] += link[0]
+            centre = acc.xyz / acc[3]
+            size = ti.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+            radius = size * inverse_theta + (centre - 0.5 * (lo + hi)).norm()
+            self.tree_source[node] = vec4(centre, acc[3])
+            self.node_low[node], self.node_high[node] = lo, hi
+            self.node_link[node] = ivec4(node + link[0], link[1], link[2], ti.bit_cast(radius * radius, ti.i32))
+
+    @ti.func
+    def _group_boxes(self, count: ti.i32):
+        """The box of each group of ``GROUP_BODIES`` consecutive sorted bodies."""
+        for group in range((count + GROUP_BODIES - 1) // GROUP_BODIES):
+            lo, hi = vec3(FAR), vec3(-FAR)
+            for s in range(group * GROUP_BODIES, ti.min(group * GROUP_BODIES + GROUP_BODIES, count)):
+                x = self.tree_source[self.first_body + s].xyz
+                lo, hi = ti.min(lo, x), ti.max(hi, x)
+            self.group_low[group], self.group_high[group] = lo, hi
 
     # -- force ----------------------------------------------------------------
 

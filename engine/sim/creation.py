@@ -46,6 +46,8 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
     trail_counters = list(pool.trail_emitted)
     p = pool
 
+    # One write an attribute the pool keeps, in the pool's order: it reads better whole, as the
+    # list of what a birth sets, than split across helpers.
     @ti.func
     def initialize(slot: ti.i32, own: ti.u32, event: ti.u32, x: vec3, v: vec3, age0: ti.f32):
         seed = seed_field[None]
