@@ -58,7 +58,7 @@ def arrays(world) -> cloth_numpy.ClothArrays:
 
 
 def state(world):
-    n = world.networks.node_count
+    n = world.network_stage.node_count
     return world.pool.position.to_numpy()[:n], world.pool.velocity.to_numpy()[:n]
 
 
@@ -100,7 +100,7 @@ def run(side: int, effort: Effort, width: int, height: int) -> dict:
     c = arrays(world)
     t0 = world.time
     substeps = world.scene.substeps
-    update_s = median_seconds(lambda: world.networks.advance(t0), effort)
+    update_s = median_seconds(lambda: world.network_stage.advance(t0), effort)
     # The engine's whole frame beside the counterparts, in turn; the plain Taichi
     # figure is the faster of its two launch plans, as a user would pick.
     runs = {"engine": (world.step, True), "numpy": (lambda: numpy_peer.frame(substeps), False)}

@@ -83,7 +83,7 @@ def check(world, taichi_peer: SplattingTaichi) -> dict:
     basis, engine_view = view(world)
     fb = world.framebuffer
     fb.clear()
-    world.renderer.draw(engine_view)
+    world.sprites.draw(engine_view)
     engine_accum = fb.accum.to_numpy().astype(np.int64)
     fb.clear()
     taichi_peer.clear()
@@ -105,7 +105,7 @@ def run(count: int, effort: Effort, width: int, height: int) -> dict:
     fb = world.framebuffer
     taichi_peer.clear()
     # The engine's draw kernel beside the counterparts, in turn.
-    times = side_by_side({"engine": (lambda: world.renderer.draw(engine_view), True),
+    times = side_by_side({"engine": (lambda: world.sprites.draw(engine_view), True),
                           "numpy": (lambda: reference(world, basis), False),
                           "taichi": (lambda: taichi_peer.draw(*peer_args), True)},
                          Effort(1, max(3, effort.repeats // 2), effort.budget_s))

@@ -25,8 +25,8 @@ def drawn_positions(world) -> np.ndarray:
     kinds = pool.kind.to_numpy() if pool.kind is not None else np.zeros(pool.capacity, int)
     hidden = [i for i, k in enumerate(scene.kinds) if isinstance(k.look, Hidden)]
     sprites = keep & ~np.isin(kinds, hidden)
-    if world.networks is not None:
-        for network, offset in zip(scene.networks, world.networks.offsets):
+    if world.network_stage is not None:
+        for network, offset in zip(scene.networks, world.network_stage.offsets):
             if not isinstance(network.look, Hidden):
                 sprites[offset:offset + network.node_count] = keep[offset:offset + network.node_count]
     return pool.position.to_numpy()[sprites]

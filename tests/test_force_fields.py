@@ -158,7 +158,7 @@ def test_drag_relaxes_a_particle_to_a_uniform_air_flow():
     u0 = -wind
     steps = 0
     for frame in range(240):
-        world.solver.advance(world.time)
+        world.free_motion.advance(world.time)
         world.time += world.frame_dt
         steps += world.scene.substeps
         t = steps * world.scene.dt
@@ -210,7 +210,7 @@ def test_cloth_triangles_feel_flow_fields_as_air():
         scene = Scene(name="sheet", description="", kinds=(ParticleKind("cloth"),), emitters=(), capacity=36,
                       gravity=(0.0, 0.0, 0.0), air=air, networks=(sheet,))
         world = engine.build(scene, 16, 9)  # held: its fields live as long as it does
-        return world.networks.node_forces(0.0)
+        return world.network_stage.node_forces(0.0)
 
     lifted = forces(Air(flows=(Vortex(center=(0.0, 0.0, 0.0), strength=0.0, radius=200.0, updraft=4.0),)))
     uniform = forces(Air(wind=(0.0, 4.0, 0.0)))

@@ -96,7 +96,7 @@ def test_every_integrator_runs_free_particles_too(name):
     world = engine.build(scene, 16, 9, integrator=name)
     world.lifecycle.run(0, 0.0, world.frame_dt)
     for _ in range(30):
-        world.solver.advance(0.0)
+        world.free_motion.advance(0.0)
     t, h = 1.0, scene.dt
     y = world.pool.position.to_numpy()[0, 1]
     exact = 5.0 * t - 0.5 * 9.81 * t * t

@@ -49,7 +49,7 @@ def view_of(world):
 def additive_light(world) -> np.ndarray:
     """(H, W, 3) linear light the additive passes put down this frame, before tone mapping."""
     world.framebuffer.clear()
-    world.renderer.draw(view_of(world))
+    world.sprites.draw(view_of(world))
     return world.framebuffer.accum.to_numpy() / FIXED_ONE
 
 

@@ -37,7 +37,7 @@ def test_free_flight_has_exactly_the_symplectic_euler_error():
     world = ballistic_world(v0, tuple(g))
     frames = 60
     for _ in range(frames):
-        world.solver.advance(0.0)
+        world.free_motion.advance(0.0)
     h = world.scene.dt
     n = frames * world.scene.substeps
     t = n * h
@@ -70,7 +70,7 @@ def test_quadratic_drag_reaches_terminal_velocity():
     h = world.scene.dt
     fixed_point = (math.sqrt(g**2 * h**2 + 4 * terminal**2) - g * h) / 2
     for _ in range(600):  # 20 s, 7.7 time constants v_t / g: tanh is within 4e-7 of 1
-        world.solver.advance(0.0)
+        world.free_motion.advance(0.0)
     v = -world.pool.velocity.to_numpy()[:, 1]
     assert np.allclose(v, fixed_point, rtol=1e-5)
     assert abs(fixed_point - (terminal - g * h / 2)) < 1e-3
@@ -83,7 +83,7 @@ def test_extreme_drag_step_only_slows():
     world = ballistic_world(v0, (0.0, 0.0, 0.0), kind=kind, fps=24.0, substeps=1)
     k_v_dt = world.scene.kinds[0].drag.factor(world.scene.air) / 1e-4 * 1e4 * world.scene.dt
     assert k_v_dt > 1e5, "the case must be far past the explicit limit"
-    world.solver.advance(0.0)
+    world.free_motion.advance(0.0)
     v = world.pool.velocity.to_numpy()
     assert np.all(np.isfinite(v))
     assert np.all(np.sign(v) * np.sign(v0) >= 0), "no component reversed"
@@ -145,7 +145,7 @@ def test_bouncing_ball_rebound_heights_fall_by_e_squared():
     world.pool.position.from_numpy(np.array([[0.0, 5.0, 0.0]], np.float32))
     heights, rising, last = [], False, 5.0
     for _ in range(60 * 6):
-        world.solver.advance(0.0)
+        world.free_motion.advance(0.0)
         y, vy = world.pool.position.to_numpy()[0, 1], world.pool.velocity.to_numpy()[0, 1]
         if rising and vy <= 0:
             heights.append(y)

@@ -46,7 +46,7 @@ def drop(self_collision=True, frames=60):
     world = engine.build(fold_scene(self_collision), 32, 18)
     for _ in range(frames):
         world.step()
-    return world, world.networks.node_positions().astype(np.float64)
+    return world, world.network_stage.node_positions().astype(np.float64)
 
 
 def test_folded_sheet_keeps_its_layers_apart():
@@ -71,7 +71,7 @@ def test_without_self_collision_the_layers_pass_through_each_other():
 
 def test_self_collision_is_not_compiled_unless_asked_for():
     world = engine.build(fold_scene(self_collision=False), 16, 9)
-    assert not world.networks.has_self_collision and not hasattr(world.networks, "self_collision")
+    assert not world.network_stage.has_self_collision and not hasattr(world.network_stage, "self_collision")
     assert not any("self-collision" in s for s in world.stages())
     world = engine.build(fold_scene(), 16, 9)
     assert any("self-collision of 400 nodes" in s for s in world.stages())
@@ -88,7 +88,7 @@ def test_pinned_nodes_stay_on_their_pins_when_touched():
     world = engine.build(scene, 16, 9)
     for _ in range(20):
         world.step()
-    x = world.networks.node_positions()
+    x = world.network_stage.node_positions()
     assert np.array_equal(x[60:72], sheet.positions[60:72].astype(np.float32))
 
 
@@ -116,7 +116,7 @@ STATE_SCRIPT = textwrap.dedent("""
     world = engine.build(fold_scene(), 16, 9)
     for _ in range(40):
         world.step()
-    net = world.networks
+    net = world.network_stage
     state = [world.pool.position.to_numpy()[:net.node_count], world.pool.velocity.to_numpy()[:net.node_count],
              net.self_collision.grid.entries.to_numpy(), net.self_collision.correction_x.to_numpy()]
     print(hashlib.sha256(b"".join(a.tobytes() for a in state)).hexdigest())
@@ -149,7 +149,7 @@ def test_two_sheets_dropped_on_each_other_stay_a_thickness_apart():
     world = engine.build(scene, 16, 9)
     for _ in range(30):  # 1 s: both have landed, one on the other
         world.step()
-    x = world.networks.node_positions().astype(np.float64)
+    x = world.network_stage.node_positions().astype(np.float64)
     gaps = np.linalg.norm(x[:121, None, :] - x[None, 121:, :], axis=2)
     assert x[121:, 1].min() > x[:121, 1].max() - 0.01, "the upper sheet lies on the lower one"
     assert gaps.min() > 0.9 * h  # the same Jacobi tolerance as the fold test

@@ -34,7 +34,7 @@ def random_network(seed=0, nodes=60, springs=240):
 def test_spring_forces_are_the_seeds_formula_and_sum_to_zero():
     network = random_network()
     world = network_world(network)
-    forces = world.networks.node_forces()
+    forces = world.network_stage.node_forces()
     # The seed's f1 = -(k_s (|r1 - r2| - l) + k_d (v1 - v2) . e) e, in float64, gathered per node.
     x, v = network.positions, network.velocities
     d = x[network.springs[:, 0]] - x[network.springs[:, 1]]
@@ -56,10 +56,10 @@ def test_zero_length_spring_gives_no_nan():
     network = SpringNetwork("node", positions=[(0, 0, 0), (0, 0, 0), (1, 0, 0)], springs=[(0, 1), (1, 2)],
                             stiffness=100.0, damping=1.0, rest_lengths=[0.0, 1.0])
     world = network_world(network)
-    assert np.isfinite(world.networks.node_forces()).all()
+    assert np.isfinite(world.network_stage.node_forces()).all()
     for _ in range(10):
         world.step()
-    assert world.stats()["nonfinite"] == 0 and np.isfinite(world.networks.node_positions()).all()
+    assert world.stats()["nonfinite"] == 0 and np.isfinite(world.network_stage.node_positions()).all()
 
 
 def test_undamped_spring_period():
@@ -77,7 +77,7 @@ def test_undamped_spring_period():
     xs = []
     for _ in range(2000):  # 10 s, 14 periods
         world.step()
-        xs.append(world.networks.node_positions()[1, 0] - 1.0)
+        xs.append(world.network_stage.node_positions()[1, 0] - 1.0)
     xs = np.array(xs)
     i = np.nonzero((xs[:-1] > 0) & (xs[1:] <= 0))[0]
     crossings = i + xs[i] / (xs[i] - xs[i + 1])
@@ -92,10 +92,10 @@ def test_pinned_nodes_do_not_move_and_paths_are_followed():
     sheet = cloth_grid("node", (0, 2, 0), (1, 0, 0), (0, 0, 1), 8, 8, 0.1, SpringLayer(50, 0.1),
                        SpringLayer(10), SpringLayer(1), pins=(Pin((0, 7)),))
     world = network_world(sheet, gravity=(0, -9.81, 0), substeps=16)
-    start = world.networks.node_positions().copy()
+    start = world.network_stage.node_positions().copy()
     for _ in range(30):
         world.step()
-    now = world.networks.node_positions()
+    now = world.network_stage.node_positions()
     assert np.array_equal(now[[0, 7]], start[[0, 7]])
     assert now[:, 1].min() < start[:, 1].min() - 0.1, "the rest of the sheet fell"
 
@@ -133,7 +133,7 @@ def test_hanging_rope_stretches_by_its_static_extension():
     world = network_world(cord, gravity=(0, -g, 0), fps=30, substeps=20)
     for _ in range(450):  # 15 s: the slowest mode has decayed
         world.step()
-    x = world.networks.node_positions()
+    x = world.network_stage.node_positions()
     expected = static_heights(cord, g)
     assert np.abs(x[:, 1] - expected).max() < 1e-4 * 2.0
     assert np.allclose(x[:, [0, 2]], 0.0)
@@ -148,7 +148,7 @@ def test_soft_lattice_rests_on_the_ground():
     world = network_world(block, gravity=(0, -9.81, 0), substeps=60, colliders=(Plane(elasticity=0.0),))
     for _ in range(90):
         world.step()
-    x = world.networks.node_positions()
+    x = world.network_stage.node_positions()
     assert x[:, 1].min() >= 0.0 and x[:, 1].max() < 0.45
     assert world.max_spring_stretch() < 0.1 and np.ptp(x[:, 1]) > 0.3, "still a block, not a puddle"
 
@@ -173,7 +173,7 @@ def test_presets_run_ten_seconds_finite_with_bounded_stretch(name, bound):
         world.step()
         stretch.append(world.max_spring_stretch())
     assert world.stats()["nonfinite"] == 0
-    assert np.isfinite(world.networks.node_positions()).all()
+    assert np.isfinite(world.network_stage.node_positions()).all()
     assert np.quantile(stretch, 0.99) < bound
     assert max(stretch) < 2 * bound
 
@@ -184,7 +184,7 @@ def test_network_positions_are_deterministic():
         world = engine.build(load_scene("cloth"), 32, 18)
         for _ in range(20):
             world.step()
-        runs.append(world.networks.node_positions())
+        runs.append(world.network_stage.node_positions())
     assert np.array_equal(runs[0], runs[1])
 
 
@@ -194,7 +194,7 @@ def test_cloth_drapes_over_the_ball_without_passing_through():
     world = engine.build(scene, 32, 18)
     for _ in range(90):
         world.step()
-    x = world.networks.node_positions()
+    x = world.network_stage.node_positions()
     distance = np.linalg.norm(x - np.array(ball.center), axis=1)
     assert distance.min() >= ball.radius, "no node inside the ball"
     assert x[:, 1].max() < ball.center[1] + ball.radius + 0.05, "resting on top of it"

@@ -44,7 +44,7 @@ def test_a_sprite_lands_at_its_projected_pixel_with_its_projected_radius(positio
 def accumulated_light(world) -> np.ndarray:
     """The linear light the sprites add, before tone mapping: (H, W, 3)."""
     world.framebuffer.clear()
-    world.renderer.draw(world.scene.camera.view(SIZE, SIZE))
+    world.sprites.draw(world.scene.camera.view(SIZE, SIZE))
     return world.framebuffer.accum.to_numpy() / FIXED_ONE
 
 

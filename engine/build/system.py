@@ -59,7 +59,7 @@ class System:
                            networks=(network,), capacity=network.node_count, gravity=gravity, air=air,
                            forces=tuple(attractors), colliders=tuple(planes), fps=1.0 / self.dt, substeps=1)
         self.world = build(self.scene, 8, 8, integrator=integrator)
-        self.stage = self.world.networks
+        self.stage = self.world.network_stage
         self.integrator = self.world.integrator
         self.time = 0.0
         self.steps = 0

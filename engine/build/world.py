@@ -36,7 +36,7 @@ from engine.sim.frame import FramePath, ParticleFrame
 from engine.sim.gravitation import GravitationStage, check_integrator
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
 from engine.sim.lifecycle import ChildRule, EmissionEvent, Lifecycle
-from engine.sim.motion import KindMotion, Solver
+from engine.sim.motion import FreeMotion, KindMotion
 from engine.sim.pool import Counter, ParticlePool
 from engine.sim.rng import StreamAllocator
 from engine.sim.springs.stage import NetworkEnvironment, NetworkStage
@@ -77,11 +77,11 @@ class World:
             self._allocate(scene, width, height)
         self.arena.release_with(self)
         # How the particles' lifecycle and motion are launched: decided here, once, for this arch.
-        self.particles = ParticleFrame(self.lifecycle, self.solver, frame_path, arch)
+        self.particles = ParticleFrame(self.lifecycle, self.free_motion, frame_path, arch)
         self.seed[None] = np.uint32(scene.seed if seed is None else seed)
-        self.pool.reset(self.networks.node_count if self.networks is not None else 0)
-        if self.networks is not None:
-            self.networks.place_nodes({scene.kind_index(n.kind): self._initializers[scene.kind_index(n.kind)]
+        self.pool.reset(self.network_stage.node_count if self.network_stage is not None else 0)
+        if self.network_stage is not None:
+            self.network_stage.place_nodes({scene.kind_index(n.kind): self._initializers[scene.kind_index(n.kind)]
                                        for n in scene.networks})
         self.peak_alive = self.pool.alive_count()  # the lifecycle keeps it up to date from here on
 
@@ -109,19 +109,19 @@ class World:
                 kind = _with_attributes(kind, missing)
             initializers.append(compile_initializer(kind, index, self.pool, streams, self.seed))
         self._initializers = initializers
-        self.networks = self._networks()
+        self.network_stage = self._network_stage()
         self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
                                    self._rules(streams, initializers))
         network_kinds = scene.network_kinds
         bodies = set(scene.gravitation.kinds) if scene.gravitation else set()
-        self.solver = Solver(self.pool, [None if k.name in network_kinds | bodies else self._motion(k)
+        self.free_motion = FreeMotion(self.pool, [None if k.name in network_kinds | bodies else self._motion(k)
                                          for k in scene.kinds],
                              scene.substeps, scene.dt, scene.bounds.outside_func() if scene.bounds else None)
         self.gravitation = None  # bodies move in their own stage (engine.sim.gravitation)
         if bodies:
             self.gravitation = GravitationStage(self.pool, scene.gravitation,
                                                 [(i, self._motion(k)) for i, k in enumerate(scene.kinds)
-                                                 if k.name in bodies], self.solver, self.integrator.name)
+                                                 if k.name in bodies], self.free_motion, self.integrator.name)
         geometry = has_geometry(scene)
         looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
         self.appearance = Appearance(self.pool, looks)
@@ -129,11 +129,11 @@ class World:
         self.framebuffer = Framebuffer(width, height, geometry=geometry, over=has_over)
         self.geometry = None
         if geometry:
-            offsets = self.networks.offsets if self.networks is not None else [0]
+            offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, balls=scene.props, kinds=scene.kinds)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
-        self.renderer = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
+        self.sprites = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
         self.translucent = None
         if has_over:
             self.translucent = TranslucentRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
@@ -144,7 +144,7 @@ class World:
 
     # -- compile --------------------------------------------------------------
 
-    def _networks(self) -> NetworkStage | None:
+    def _network_stage(self) -> NetworkStage | None:
         """The stage of the scene's spring networks, whose nodes take the first slots."""
         scene = self.scene
         topology = network_topology(scene)
@@ -216,14 +216,14 @@ class World:
 
     def stages(self) -> list[str]:
         """Every stage the scene's kernels contain, in execution order."""
-        names = self.lifecycle.stage_names() + self.solver.stage_names()
-        if self.networks is not None:
-            names += self.networks.stage_names()
+        names = self.lifecycle.stage_names() + self.free_motion.stage_names()
+        if self.network_stage is not None:
+            names += self.network_stage.stage_names()
         if self.gravitation is not None:
             names += self.gravitation.stage_names()
         if self.geometry is not None:
             names += self.geometry.stage_names()
-        names += self.renderer.stage_names()
+        names += self.sprites.stage_names()
         if self.translucent is not None:
             names += self.translucent.stage_names()
         if self.bloom is not None:
@@ -238,8 +238,8 @@ class World:
         nothing between frames and declare nothing. With the clock (``time``,
         ``frame``) this is all a checkpoint holds (:mod:`engine.build.checkpoint`).
         """
-        stages = {"pool": self.pool, "lifecycle": self.lifecycle, "solver": self.solver,
-                  "networks": self.networks, "gravitation": self.gravitation}
+        stages = {"pool": self.pool, "lifecycle": self.lifecycle, "solver": self.free_motion,
+                  "networks": self.network_stage, "gravitation": self.gravitation}
         fields = {"seed": self.seed}
         for prefix, stage in stages.items():
             if stage is not None:
@@ -254,9 +254,9 @@ class World:
         if self.gravitation is not None:
             with clock.stage("gravitation"):
                 self.gravitation.advance(self.time)
-        if self.networks is not None:
+        if self.network_stage is not None:
             with clock.stage("networks"):
-                self.networks.advance(self.time)
+                self.network_stage.advance(self.time)
         self.time = next_time
         self.frame += 1
 
@@ -277,7 +277,7 @@ class World:
         if self.geometry is not None:
             self.geometry.draw(view, clock)
         with clock.stage("sprites (additive)"):
-            self.renderer.draw(view)
+            self.sprites.draw(view)
         if self.translucent is not None:
             with clock.stage("translucent (sorted)"):
                 self.translucent.draw(view)
@@ -301,7 +301,7 @@ class World:
 
     def max_spring_stretch(self) -> float:
         """Largest relative extension of any spring now (0 without networks)."""
-        return self.networks.max_stretch() if self.networks is not None else 0.0
+        return self.network_stage.max_stretch() if self.network_stage is not None else 0.0
 
 
 def _with_attributes(kind, extra: dict):

@@ -156,13 +156,6 @@ class MeshInstances:
                 f"triangles per slot, placed at draw time, depth-buffered"]
 
     @ti.func
-    def _kind(self, i: ti.i32) -> ti.i32:
-        k = 0
-        if ti.static(self.pool.has_kind):
-            k = ti.i32(self.pool.kind[i])
-        return k
-
-    @ti.func
     def _drawn(self, i: ti.i32, k: ti.i32) -> bool:
         """Slot ``i`` holds a living, born particle of kind ``k``, a mesh kind."""
         p = self.pool
@@ -176,7 +169,7 @@ class MeshInstances:
         """Write slot ``i``'s rotation for this frame (a top-level loop before the others read it)."""
         if ti.static(self.any_rotates):
             p = self.pool
-            k = self._kind(i)
+            k = self.pool.kind_of(i)
             if self._drawn(i, k):
                 turn = ti.Matrix.identity(ti.f32, 3)
                 if self.kind_rotates[k] != 0:
@@ -215,7 +208,7 @@ class MeshInstances:
         """
         ok = False
         w0, w1, w2 = vec3(0.0), vec3(0.0), vec3(0.0)
-        k = self._kind(i)
+        k = self.pool.kind_of(i)
         if self._drawn(i, k) and t < self.kind_triangles[k]:
             stretch = self._stretch(i, k)
             turn = self._turn(i)
@@ -230,7 +223,7 @@ class MeshInstances:
     @ti.func
     def normal(self, i: ti.i32, t: ti.i32, eye: vec3) -> vec3:
         """Unit world normal of slot ``i``'s triangle ``t``, on the side facing ``eye``."""
-        k = self._kind(i)
+        k = self.pool.kind_of(i)
         stretch = self._stretch(i, k)
         turn = self._turn(i)
         corner = self.triangle_vertex[self.kind_first_triangle[k] + t]
@@ -244,12 +237,12 @@ class MeshInstances:
 
     @ti.func
     def patterned(self, i: ti.i32) -> bool:
-        return self.kind_pattern[self._kind(i)] >= 0
+        return self.kind_pattern[self.pool.kind_of(i)] >= 0
 
     @ti.func
     def albedo(self, i: ti.i32, t: ti.i32, weights: vec3) -> vec3:
         """Colour of slot ``i``'s triangle ``t`` where its corners weigh ``weights`` (sum 1)."""
-        k = self._kind(i)
+        k = self.pool.kind_of(i)
         out = self.kind_color[k]
         if ti.static(self.pool.has_color):
             if self.kind_reads_color[k] != 0:

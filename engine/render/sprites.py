@@ -20,6 +20,7 @@ import taichi as ti
 from engine.render.appearance import Appearance, KindLook
 from engine.render.framebuffer import Framebuffer
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
+from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
 
 vec3 = ti.math.vec3
@@ -58,6 +59,7 @@ class SpriteRenderer:
         self.geometry = geometry
         self.has_geometry = geometry is not None
         self.active = any(k.additive for k in self.looks)
+        self.additive_looks = [(k, look) for k, look in enumerate(self.looks) if look.additive]
         self.max_radius = max_radius(framebuffer.height)
 
     def stage_names(self) -> list[str]:
@@ -195,7 +197,6 @@ class SpriteRenderer:
     def _draw(self, view: View):
         """Accumulate every living, born, visible particle."""
         p = self.pool
-        look = self.appearance
         for i in range(p.capacity):
             if p.state[i] == SlotState.ALIVE:
                 born = True
@@ -205,25 +206,26 @@ class SpriteRenderer:
                 z = view_depth(view, x)
                 if born and z > NEAR:
                     cx, cy = project_at(view, self.raster, x, z)
-                    k = 0
-                    if ti.static(p.has_kind):
-                        k = ti.i32(p.kind[i])
-                    for kk, kind in ti.static(enumerate(self.looks)):
-                        if ti.static(kind.additive):
-                            if k == kk:
-                                a = look.life_fraction(i)
-                                color, opacity = look.light(i, kind, a)
-                                light = color * opacity
-                                if ti.static(kind.is_sprite):
-                                    radius = look.radius(i, kind, a) * view.focal / z
-                                    if ti.static(kind.textured):
-                                        self._splat_image(i, kind, a, cx, cy, z, radius, light)
-                                    else:
-                                        self._splat_sprite(cx, cy, z, radius, light, kind)
-                                elif ti.static(kind.is_dot):
-                                    self._splat_dot(cx, cy, z, light)
-                                elif ti.static(kind.is_streak):
-                                    start = p.previous_position[i]
-                                    tail = project_at(view, self.raster, start, ti.max(view_depth(view, start), NEAR))
-                                    width = look.radius(i, kind, a) * view.focal / z
-                                    self._splat_streak(tail, vec2(cx, cy), z, width, light)
+                    dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
+
+    @ti.func
+    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: ti.f32, cy: ti.f32, z: ti.f32):
+        """Particle ``i``, of the additive look ``kind``, projected to (cx, cy) [px] at view depth ``z`` [m]."""
+        p = self.pool
+        look = self.appearance
+        a = look.life_fraction(i)
+        color, opacity = look.light(i, kind, a)
+        light = color * opacity
+        if ti.static(kind.is_sprite):
+            radius = look.radius(i, kind, a) * view.focal / z
+            if ti.static(kind.textured):
+                self._splat_image(i, kind, a, cx, cy, z, radius, light)
+            else:
+                self._splat_sprite(cx, cy, z, radius, light, kind)
+        elif ti.static(kind.is_dot):
+            self._splat_dot(cx, cy, z, light)
+        elif ti.static(kind.is_streak):
+            start = p.previous_position[i]
+            tail = project_at(view, self.raster, start, ti.max(view_depth(view, start), NEAR))
+            width = look.radius(i, kind, a) * view.focal / z
+            self._splat_streak(tail, vec2(cx, cy), z, width, light)

@@ -32,6 +32,7 @@ from engine.render.framebuffer import Framebuffer
 from engine.render.sprites import max_radius
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
+from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
 
 vec2 = ti.math.vec2
@@ -66,6 +67,7 @@ class TranslucentRenderer:
         self.pool = pool
         self.appearance = appearance
         self.looks = appearance.looks
+        self.over_looks = [(k, look) for k, look in enumerate(self.looks) if look.over]
         self.framebuffer = framebuffer
         self.raster = Raster(framebuffer.width, framebuffer.height)
         self.geometry = geometry
@@ -130,22 +132,17 @@ class TranslucentRenderer:
         key = ti.u64(0)
         drawn = False
         if self.pool.state[i] == SlotState.ALIVE:
-            k = self._kind_of(i)
-            for kk, kind in ti.static(enumerate(self.looks)):
-                if ti.static(kind.over):
-                    if k == kk:
-                        centre, z, r, reach, dim, shown = self._footprint(i, kind, view)
-                        tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
-                        drawn = shown and on_screen
-                        key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
+            tx0, tx1, ty0, ty1, key, drawn = dispatch(self.pool.kind_of(i), self.over_looks, self._tiles_of_kind,
+                                                      (i, view), (0, 0, 0, 0, ti.u64(0), False))
         return tx0, tx1, ty0, ty1, key, drawn
 
     @ti.func
-    def _kind_of(self, i: ti.i32) -> ti.i32:
-        k = 0
-        if ti.static(self.pool.has_kind):
-            k = ti.i32(self.pool.kind[i])
-        return k
+    def _tiles_of_kind(self, kind: ti.template(), i: ti.i32, view: ti.template()):
+        """:meth:`_tiles_of` for particle ``i`` of the translucent look ``kind``."""
+        centre, z, r, reach, dim, shown = self._footprint(i, kind, view)
+        tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
+        key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
+        return tx0, tx1, ty0, ty1, key, shown and on_screen
 
     @ti.func
     def _seen(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
@@ -165,7 +162,7 @@ class TranslucentRenderer:
         return seen
 
     @ti.func
-    def _composite(self, i: ti.i32, kind: ti.template(), tx: ti.i32, ty: ti.i32, view: ti.template()):
+    def _composite(self, kind: ti.template(), i: ti.i32, tx: ti.i32, ty: ti.i32, view: ti.template()):
         """Composite sprite ``i`` under what its pixels of tile (ty, tx) already hold."""
         fb = self.framebuffer
         look = self.appearance
@@ -256,8 +253,4 @@ class TranslucentRenderer:
             tx, ty = t % self.tiles_x, t // self.tiles_x
             for e in range(start, end):
                 i = ti.cast(self.entries[e] & ti.u64(0xFFFFFFFF), ti.i32)
-                k = self._kind_of(i)
-                for kk, kind in ti.static(enumerate(self.looks)):
-                    if ti.static(kind.over):
-                        if k == kk:
-                            self._composite(i, kind, tx, ty, view)
+                dispatch(self.pool.kind_of(i), self.over_looks, self._composite, (i, tx, ty, view))

@@ -60,12 +60,12 @@ def choose_path(path: FramePath, arch: str, work: int) -> FramePath:
 
 class ParticleFrame:
     """Launches one frame of ``lifecycle`` (:class:`engine.sim.lifecycle.Lifecycle`) then
-    ``solver`` (:class:`engine.sim.motion.Solver`) along ``path``."""
+    ``free_motion`` (:class:`engine.sim.motion.FreeMotion`) along ``path``."""
 
-    def __init__(self, lifecycle, solver, path: FramePath, arch: str):
+    def __init__(self, lifecycle, free_motion, path: FramePath, arch: str):
         self.lifecycle = lifecycle
-        self.solver = solver
-        self.path = choose_path(path, arch, lifecycle.pool.capacity * solver.substeps)
+        self.free_motion = free_motion
+        self.path = choose_path(path, arch, lifecycle.pool.capacity * free_motion.substeps)
         self.serial = self.path is FramePath.SERIAL
 
     def advance(self, frame: int, t0: float, t1: float, clock) -> None:
@@ -79,4 +79,4 @@ class ParticleFrame:
 
     def move(self, t0: float) -> None:
         """The motion of the frame from ``t0`` [s] alone, launched along the path."""
-        self.solver.advance(t0, self.serial)
+        self.free_motion.advance(t0, self.serial)

@@ -1,7 +1,7 @@
 """The gravitation stage: bodies that attract each other, integrated together.
 
 Particles of the kinds named by ``Scene.gravitation`` are coupled, so they
-cannot move in the fused one-launch solver (:mod:`engine.sim.motion`). Here each
+cannot move in the fused one-launch free-particle motion (:mod:`engine.sim.motion`). Here each
 frame runs
 
 1. a serial compaction of the living bodies' slots in slot order (one launch),
@@ -9,8 +9,8 @@ frame runs
 2. per substep, one launch of two top-level loops (Taichi puts a barrier
    between them):
 
-   - move: the gravitational kick, then the solver's own per-particle substep
-     (:meth:`engine.sim.motion.Solver.substep_particle`: the scene's integrator
+   - move: the gravitational kick, then the free-particle motion's own per-particle substep
+     (:meth:`engine.sim.motion.FreeMotion.substep_particle`: the scene's integrator
      with gravity, force fields and drag, colliders, kill box, lifespan), and
      the packing of (x, m) for the next force pass;
    - gravitate, direct: every body gathers the pair forces of all others,
@@ -40,7 +40,8 @@ from engine.errors import EmberError
 from engine.sim import barnes_hut, fields
 from engine.sim.barnes_hut import GROUP_BODIES, BarnesHutTree
 from engine.sim.forces.gravitation import TREE_FROM_BODIES, Gravitation, pair_force_scalar
-from engine.sim.motion import Solver
+from engine.sim.kinds import dispatch
+from engine.sim.motion import FreeMotion
 from engine.sim.pool import ParticlePool, SlotState
 
 vec3 = ti.math.vec3
@@ -70,6 +71,11 @@ def check_integrator(name: str) -> None:
         raise EmberError(f"gravitation supports the integrators {', '.join(KICK_BEFORE)}, not {name!r}")
 
 
+@ti.func
+def _one(_case: ti.template()) -> ti.i32:
+    return 1
+
+
 @ti.data_oriented
 class GravitationStage:
     """Moves the bodies of ``spec.kinds`` under their mutual attraction.
@@ -78,19 +84,19 @@ class GravitationStage:
         pool: the scene's pool; bodies are its living particles of the kinds.
         spec: the :class:`Gravitation`.
         kind_motions: (kind index, :class:`engine.sim.motion.KindMotion`) of each body kind.
-        solver: the scene's solver, whose per-particle substep the stage reuses.
+        free_motion: the scene's free-particle motion, whose per-particle substep the stage reuses.
         integrator_name: the scene's integrator (``--integrator``).
     """
 
-    def __init__(self, pool: ParticlePool, spec: Gravitation, kind_motions: list, solver: Solver,
+    def __init__(self, pool: ParticlePool, spec: Gravitation, kind_motions: list, free_motion: FreeMotion,
                  integrator_name: str):
         check_integrator(integrator_name)
-        self.pool, self.spec, self.solver = pool, spec, solver
+        self.pool, self.spec, self.free_motion = pool, spec, free_motion
         self.kind_motions = kind_motions
         self.integrator_name = integrator_name
         self.kick_before = KICK_BEFORE[integrator_name]
         self.kick_after = 1.0 - self.kick_before
-        self.substeps, self.dt = solver.substeps, solver.dt
+        self.substeps, self.dt = free_motion.substeps, free_motion.dt
         self.g, self.eps2 = float(spec.constant), float(spec.softening) ** 2
         fields.allocate(self, self.body_layout(pool.capacity))
         self.tree = BarnesHutTree(pool.capacity, spec.opening_angle) if spec.uses_tree(pool.capacity) else None
@@ -150,18 +156,11 @@ class GravitationStage:
 
     @ti.func
     def _is_body(self, i: ti.i32) -> ti.i32:
-        k = 0
-        if ti.static(self.pool.has_kind):
-            k = ti.i32(self.pool.kind[i])
-        found = 0
-        for kk, _motion in ti.static(self.kind_motions):
-            if k == kk:
-                found = 1
-        return found
+        return dispatch(self.pool.kind_of(i), self.kind_motions, _one, (), 0)
 
     @ti.func
     def _move(self, t: ti.f32):
-        """Kick, then the solver's substep, for every body; pack (x, m)."""
+        """Kick, then the free-particle substep, for every body; pack (x, m)."""
         p = self.pool
         dt = ti.static(self.dt)
         for k in range(self.body_count[None]):
@@ -175,19 +174,22 @@ class GravitationStage:
                 if age >= 0.0:
                     v += (self.kick_before * dt) * self.body_acceleration[k]
                     moved = 1
-                fate, touched = ti.i32(SlotState.ALIVE), self.body_touched[k]
-                kind = 0
-                if ti.static(p.has_kind):
-                    kind = ti.i32(p.kind[i])
-                for kk, motion in ti.static(self.kind_motions):
-                    if kind == kk:
-                        x, v, age, fate, touched = self.solver.substep_particle(motion, x, v, m, t, age, life,
-                                                                                fate, touched)
-                        self.solver.store_particle(i, motion, x, v, age, fate, touched)
+                touched = dispatch(p.kind_of(i), self.kind_motions, self._substep_body,
+                                   (i, x, v, m, t, age, life, self.body_touched[k]), self.body_touched[k])
                 self.body_touched[k] = touched
             alive = p.state[i] == SlotState.ALIVE
             self.body_point[k] = vec4(p.position[i], p.mass[i] if alive else 0.0)
             self.body_moved[k] = ti.u8(moved and alive)
+
+    @ti.func
+    def _substep_body(self, motion: ti.template(), i: ti.i32, x: vec3, v: vec3, m: ti.f32, t: ti.f32,
+                      age: ti.f32, life: ti.f32, touched: ti.i32) -> ti.i32:
+        """The free-particle substep of body ``i`` under its kind's ``motion``, stored; returns
+        whether it touched a collider."""
+        fate = ti.i32(SlotState.ALIVE)
+        x, v, age, fate, touched = self.free_motion.substep_particle(motion, x, v, m, t, age, life, fate, touched)
+        self.free_motion.store_particle(i, motion, x, v, age, fate, touched)
+        return touched
 
     @ti.func
     def _gravitate(self, kick: ti.f32, tree: ti.template()):

@@ -41,10 +41,10 @@ class Health:
 
     def sample(self, world) -> None:
         """Take a sample now (only scenes with spring networks have anything to sample)."""
-        if world.networks is None:
+        if world.network_stage is None:
             return
         with np.errstate(all="ignore"):  # a blowing-up state overflows float64 too: that is the finding
-            energy = world.networks.energy()
+            energy = world.network_stage.energy()
             self.max_stretch = max(self.max_stretch, world.max_spring_stretch())
         if not math.isfinite(energy):
             self.runaway = True

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from engine.sim import fields
+from engine.sim.kinds import dispatch
 from engine.sim.pool import Counter, ParticlePool, SlotState
 from engine.sim.rng import uniform01
 
@@ -189,13 +190,6 @@ class Lifecycle:
         return slot
 
     @ti.func
-    def _kind_of(self, i: ti.i32) -> ti.i32:
-        k = 0
-        if ti.static(self.pool.has_kind):
-            k = ti.i32(self.pool.kind[i])
-        return k
-
-    @ti.func
     def _trail_count(self, rule: ti.template(), i: ti.i32) -> ti.i32:
         """Children due from a trail: floor(rate · age) less those already emitted.
 
@@ -207,18 +201,19 @@ class Lifecycle:
     @ti.func
     def _request_count(self, i: ti.i32) -> ti.i32:
         """Children slot ``i`` asks for this frame (phase 1; phase 5 spawns exactly these)."""
-        p = self.pool
-        state = ti.i32(p.state[i])
-        k = self._kind_of(i)
+        state = ti.i32(self.pool.state[i])
+        return dispatch(self.pool.kind_of(i), self.kinds_with_rules, self._requests_by_rules, (i, state), 0)
+
+    @ti.func
+    def _requests_by_rules(self, rules: ti.template(), i: ti.i32, state: ti.i32) -> ti.i32:
+        """Children slot ``i``, in ``state``, asks for under its kind's ``rules``."""
         n = 0
-        for kk, rules in ti.static(self.kinds_with_rules):
-            if k == kk:
-                for rule in ti.static(rules):
-                    if ti.static(rule.is_trail):
-                        if state == SlotState.ALIVE and self._born(i):
-                            n += self._trail_count(rule, i)
-                    elif self._fires(rule, i, state):
-                        n += rule.count
+        for rule in ti.static(rules):
+            if ti.static(rule.is_trail):
+                if state == SlotState.ALIVE and self._born(i):
+                    n += self._trail_count(rule, i)
+            elif self._fires(rule, i, state):
+                n += rule.count
         return n
 
     @ti.func
@@ -260,46 +255,50 @@ class Lifecycle:
     def _spawn_children(self, i: ti.i32, j0: ti.i32, top: ti.i32, serial_base: ti.u32,
                         frame_dt: ti.f32) -> ti.i32:
         """Spawn slot ``i``'s children with spawn indices from ``j0``; return how many."""
+        state = ti.i32(self.pool.state[i])
+        return dispatch(self.pool.kind_of(i), self.kinds_with_rules, self._spawn_by_rules,
+                        (i, state, j0, top, serial_base, frame_dt), 0)
+
+    @ti.func
+    def _spawn_by_rules(self, rules: ti.template(), i: ti.i32, state: ti.i32, j0: ti.i32, top: ti.i32,
+                        serial_base: ti.u32, frame_dt: ti.f32) -> ti.i32:
+        """Spawn the children of slot ``i``, in ``state``, under its kind's ``rules``; return how many."""
         p = self.pool
         seed = self.seed[None]
-        state = ti.i32(p.state[i])
-        k = self._kind_of(i)
         j = j0
-        for kk, rules in ti.static(self.kinds_with_rules):
-            if k == kk:
-                x = p.position[i]
-                v = p.velocity[i]
-                parent_key = p.serial[i]
-                heading = v.normalized(1e-12)
-                for rule in ti.static(rules):
-                    if ti.static(rule.is_trail):
-                        if state == SlotState.ALIVE and self._born(i):
-                            n = self._trail_count(rule, i)
-                            rule.emitted[i] += n
-                            start = x
-                            if ti.static(p.has_previous_position):
-                                start = p.previous_position[i]
-                            for c in range(n):
-                                slot = self._take_slot(j, top)
-                                if slot >= 0:
-                                    own = serial_base + ti.u32(j)
-                                    # Stratified along last frame's path: s = 0 at its start.
-                                    s = (ti.f32(c) + uniform01(seed, own, ti.u32(rule.stream))) / ti.f32(n)
-                                    child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
-                                    age0 = (1.0 - s) * frame_dt
-                                    rule.initialize(slot, own, parent_key, start + (x - start) * s + child_v * age0,
-                                                    child_v, age0)
-                                j += 1
-                    elif self._fires(rule, i, state):
-                        for _c in range(rule.count):
-                            slot = self._take_slot(j, top)
-                            if slot >= 0:
-                                own = serial_base + ti.u32(j)
-                                child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
-                                rule.initialize(slot, own, parent_key, x, child_v, 0.0)
-                            j += 1
-                if ti.static(p.has_contact):
-                    p.contact[i] = ti.u8(0)
+        x = p.position[i]
+        v = p.velocity[i]
+        parent_key = p.serial[i]
+        heading = v.normalized(1e-12)
+        for rule in ti.static(rules):
+            if ti.static(rule.is_trail):
+                if state == SlotState.ALIVE and self._born(i):
+                    n = self._trail_count(rule, i)
+                    rule.emitted[i] += n
+                    start = x
+                    if ti.static(p.has_previous_position):
+                        start = p.previous_position[i]
+                    for c in range(n):
+                        slot = self._take_slot(j, top)
+                        if slot >= 0:
+                            own = serial_base + ti.u32(j)
+                            # Stratified along last frame's path: s = 0 at its start.
+                            s = (ti.f32(c) + uniform01(seed, own, ti.u32(rule.stream))) / ti.f32(n)
+                            child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
+                            age0 = (1.0 - s) * frame_dt
+                            rule.initialize(slot, own, parent_key, start + (x - start) * s + child_v * age0,
+                                            child_v, age0)
+                        j += 1
+            elif self._fires(rule, i, state):
+                for _c in range(rule.count):
+                    slot = self._take_slot(j, top)
+                    if slot >= 0:
+                        own = serial_base + ti.u32(j)
+                        child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
+                        rule.initialize(slot, own, parent_key, x, child_v, 0.0)
+                    j += 1
+        if ti.static(p.has_contact):
+            p.contact[i] = ti.u8(0)
         return j - j0
 
     @ti.func

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import taichi as ti
 
 from engine.sim.health import is_finite_state
+from engine.sim.kinds import dispatch
 from engine.sim.pool import Counter, ParticlePool, SlotState
 
 vec3 = ti.math.vec3
@@ -34,7 +35,7 @@ class KindMotion:
 
 
 @ti.data_oriented
-class Solver:
+class FreeMotion:
     """Advances living particles by ``substeps`` steps of ``dt`` [s].
 
     ``kinds`` holds a :class:`KindMotion` per particle kind, or ``None`` for
@@ -118,7 +119,7 @@ class Solver:
             p.mark_pending()
 
     @ti.func
-    def _advance(self, i: ti.i32, motion: ti.template(), t0: ti.f32):
+    def _advance(self, motion: ti.template(), i: ti.i32, t0: ti.f32):
         p = self.pool
         dt = ti.static(self.dt)
         x = p.position[i]
@@ -165,9 +166,4 @@ class Solver:
         p = self.pool
         for i in range(p.capacity):
             if p.state[i] == SlotState.ALIVE:
-                k = 0
-                if ti.static(p.has_kind):
-                    k = ti.i32(p.kind[i])
-                for kk, motion in ti.static(self.moving):
-                    if k == kk:
-                        self._advance(i, motion, t0)
+                dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))

@@ -168,6 +168,16 @@ class ParticlePool:
         self.free_top[None] = self.capacity - reserved
 
     @ti.func
+    def kind_of(self, i: ti.i32) -> ti.i32:
+        """Kind index of slot ``i``: the scene's ``kinds`` order (0 in a scene of one kind,
+        which allocates no kind field). Stages pick a kind's compiled case with
+        :func:`engine.sim.kinds.dispatch`."""
+        k = 0
+        if ti.static(self.has_kind):
+            k = ti.i32(self.kind[i])
+        return k
+
+    @ti.func
     def mark_pending(self):
         """Raise the PENDING counter: the next lifecycle pass has work (see :mod:`engine.sim.lifecycle`).
 
