@@ -5,7 +5,8 @@ import pytest
 
 import engine
 from engine import Burst, Camera, Emitter, ParticleKind, Point, Scene, Sprite
-from engine.render.looks import Ball, Hidden, Light, Solid, Surface
+from engine.render.geometry import EMPTY
+from engine.render.looks import Ball, Checker, Floor, Hidden, Light, Solid, Surface
 from engine.sim.springs import Pin, SpringNetwork
 
 SIZE = 64
@@ -84,3 +85,70 @@ def test_ball_prop_is_drawn_with_its_projected_radius():
     focal = 32 / np.tan(np.radians(30))
     radius_px = focal * np.tan(np.arcsin(1 / 5))
     assert abs(np.sqrt(green.sum() / np.pi) - radius_px) < 1.0
+
+
+def test_floor_is_not_rasterised_and_each_pixel_is_the_ray_plane_closed_form():
+    """The floor costs no visibility samples: each pixel's ray meets its plane in the shade pass.
+
+    A checkered floor alone, seen from above at a slant, in NumPy: the ray
+    through each pixel's centre hits y = height at view depth t = (height −
+    eye.y) / ray.y; the pixel is lit by the constant factor ambient + (1 −
+    ambient) · max(light.y, 0) · intensity, faded by exp(−(|ground − eye| /
+    extent)²), and its coverage is that fade. Where the pixel's footprint lies
+    well inside one square the albedo is that square's colour; elsewhere it is
+    a mix of the two.
+    """
+    width, height = 64, 48
+    colors = ((0.8, 0.5, 0.2), (0.1, 0.2, 0.6))
+    floor = Floor(height=-1.0, pattern=Checker(colors, (2, 2)), tile=6.0, extent=9.0)
+    light = Light(direction=(0.3, 1.0, 0.2), intensity=0.9, ambient=0.3)
+    scene = Scene(name="floor", description="", kinds=(ParticleKind("unused"),), emitters=(), capacity=8,
+                  gravity=(0.0, 0.0, 0.0), floor=floor, light=light,
+                  camera=Camera(position=(0.4, 1.5, 5.0), look_at=(0.0, -0.5, 0.0), fov=60.0))
+    world = engine.build(scene, width, height)
+    world.step()
+    world.render()
+    g = world.geometry
+    assert (g.visibility.to_numpy() == np.uint64(EMPTY)).all(), "the floor is back in the visibility buffer"
+
+    basis = scene.camera.basis(width, height)
+    eye, right, up, forward = (np.asarray(basis[k], np.float64) for k in ("eye", "right", "up", "forward"))
+    focal = basis["focal"]
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
+
+    def ground_at(x, y):
+        ray = (forward + right * ((x - 0.5 * width) / focal)[..., None]
+               - up * ((y - 0.5 * height) / focal)[..., None])
+        t = (floor.height - eye[1]) / ray[..., 1]
+        return eye + ray * t[..., None], t
+
+    centre, t = ground_at(xx + 0.5, yy + 0.5)
+    hit = t > 0.0
+    fade = np.where(hit, np.exp(-(np.linalg.norm(centre - eye, axis=-1) / floor.extent) ** 2), 0.0)
+    direction = np.asarray(light.direction)
+    factor = light.ambient + (1.0 - light.ambient) * max(direction[1], 0.0) * light.intensity
+
+    squares = []
+    # The shader filters over the bounding box of its linearised footprint: a
+    # square twice the pixel's side, all in one square, holds that box.
+    for dy in (-0.5, 1.5):
+        for dx in (-0.5, 1.5):
+            corner, corner_t = ground_at(xx + dx, yy + dy)
+            squares.append(np.where(corner_t[..., None] > 0.0, np.floor(corner[..., [0, 2]] / floor.tile * 2), np.nan))
+    squares = np.stack(squares)
+    inside_one = hit & (squares == squares[0]).all(axis=(0, 3))
+    parity = np.floor(centre[..., [0, 2]] / floor.tile * 2).sum(axis=-1) % 2
+    albedo = np.where((parity == 0)[..., None], colors[0], colors[1])
+    expected = albedo * (factor * fade)[..., None]
+
+    color = g.framebuffer.geometry_color.to_numpy()
+    coverage = g.framebuffer.geometry_coverage.to_numpy()
+    assert inside_one.sum() > 0.3 * width * height and (~inside_one & hit).sum() > 50
+    # float32 against float64, with fast math, and a tabulated fade (interpolation
+    # error under 7.7e-6): 2e-5 is about a 200th of an 8-bit level.
+    np.testing.assert_allclose(coverage, fade, atol=2e-5)
+    np.testing.assert_allclose(color[inside_one], expected[inside_one], atol=2e-5)
+    # Across an edge the box filter mixes the two colours: each channel between them.
+    lo = np.minimum(*colors) * (factor * fade)[..., None] - 2e-5
+    hi = np.maximum(*colors) * (factor * fade)[..., None] + 2e-5
+    assert ((color >= lo) & (color <= hi)).all()

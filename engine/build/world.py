@@ -127,7 +127,8 @@ class World:
         if geometry:
             offsets = self.networks.offsets if self.networks is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
-                                             floor=scene.floor, balls=scene.props, kinds=scene.kinds)
+                                             floor=scene.floor, balls=scene.props, kinds=scene.kinds,
+                                             depth_read=any(k.visible for k in looks))
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
         self.renderer = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
         self.translucent = None

@@ -10,6 +10,14 @@ averages the ``supersample``² samples of each output pixel, which
 anti-aliases every edge. Sprites are then depth-tested against the samples
 (:mod:`engine.render.sprites`), so geometry and particles composite by depth.
 
+The floor is never rasterised. The shade pass meets each pixel's ray with
+the floor plane in closed form: a pixel none of whose samples holds a
+primitive is shaded once, with the floor pattern box-filtered over the
+pixel's footprint on the plane, and only a pixel that a primitive reaches is
+shaded per sample (the floor wherever it is nearer than the sample's
+primitive). A quiet frame thus writes one key per sample (empty) and shades
+one ray per pixel.
+
 Triangles use perspective-correct interpolation (1/z and uv/z are linear in
 screen space). Tubes are capsules around each segment, with the depth of the
 round surface facing the camera, so a rope in front of itself overlaps
@@ -40,8 +48,8 @@ EMPTY = 0xFFFFFFFFFFFFFFFF
 #: sharing an edge leave no sample between them to rounding; overlaps are harmless
 #: (the nearer key wins).
 SPAN_SLACK = 1.0e-3
-#: The primitive id of the floor; balls count down from just below it.
-FLOOR = 0x7FFFFFFE
+#: The primitive id of the first ball; the others count down from it. (The
+#: floor has no id: it is never in the visibility buffer.)
 BALL_BASE = 0x7FFFFF00
 
 
@@ -83,6 +91,83 @@ def _pattern_func(pattern):
     return shade
 
 
+@ti.func
+def _square_wave_mean(a: ti.f32, b: ti.f32) -> ti.f32:
+    """Mean over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
+
+    Its antiderivative is the triangle wave S(x) = 1 - |2 fract(x / 2) - 1|, so
+    the mean is (S(b) - S(a)) / (b - a) (the box-filtered checker of Quilez,
+    "Filtering the checkerboard pattern", iquilezles.org, 2010). The interval
+    is widened to at least a thousandth of a square, symmetrically: float32's
+    fract would leave too few bits in a narrower difference, and a box that
+    narrow is a point sample to within a thousandth of the contrast.
+    """
+    centre, half = 0.5 * (a + b), ti.max(0.5 * (b - a), 0.5e-3)
+    s_a = ti.abs(2.0 * ti.math.fract(0.5 * (centre - half)) - 1.0)
+    s_b = ti.abs(2.0 * ti.math.fract(0.5 * (centre + half)) - 1.0)
+    return (s_a - s_b) / (2.0 * half)
+
+
+def _filtered_pattern_func(pattern):
+    """``color(lo, hi) -> vec3``: a surface pattern's mean over the uv box [lo, hi] (a box filter).
+
+    The floor's pixels are shaded once each (:meth:`GeometryRenderer.shade`):
+    the box is the bounding box of the pixel's footprint on the floor, so
+    squares and stripes smaller than a pixel average out instead of aliasing.
+    """
+    if isinstance(pattern, Solid):
+        color = pattern.color
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            return vec3(color)
+    elif isinstance(pattern, Checker):
+        (a, b), (nu, nv) = pattern.colors, pattern.squares
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            # The checker is the product of a square wave in u and one in v; a box
+            # filter is separable, so its mean is the product of the two means.
+            even = _square_wave_mean(lo.x * nu, hi.x * nu) * _square_wave_mean(lo.y * nv, hi.y * nv)
+            return vec3(a) * (0.5 + 0.5 * even) + vec3(b) * (0.5 - 0.5 * even)
+    else:
+        assert isinstance(pattern, Stripes)
+        colors, count, axis = pattern.colors, pattern.count, 0 if pattern.along == "u" else 1
+        palette = len(colors)
+        last = (count - 1) % palette
+
+        @ti.func
+        def measure(t: ti.f32, c: ti.template()) -> ti.f32:
+            # How much of (-inf, t] [bands] shows colour c: band floor(t) % palette inside
+            # [0, count), band 0 below and band count - 1 above (the clamp of _pattern_func).
+            inside = ti.math.clamp(t, 0.0, ti.f32(count))
+            cycles = ti.floor(inside / palette)
+            out = cycles + ti.math.clamp(inside - cycles * palette - c, 0.0, 1.0)
+            if ti.static(c == 0):
+                out += ti.min(t, 0.0)
+            if ti.static(c == last):
+                out += ti.max(t - count, 0.0)
+            return out
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            t0, t1 = lo[axis] * count, hi[axis] * count
+            out = vec3(0.0)
+            if t1 - t0 < 1.0e-3:
+                band = ti.min(ti.max(ti.i32(ti.floor(0.5 * (t0 + t1))), 0), count - 1) % palette
+                for c in ti.static(range(palette)):
+                    if band == c:
+                        out = vec3(colors[c])
+            else:
+                for c in ti.static(range(palette)):
+                    out += vec3(colors[c]) * ((measure(t1, c) - measure(t0, c)) / (t1 - t0))
+            return out
+    return filtered
+
+
+#: The floor's distance fade exp(-u) is tabulated over u in [0, FADE_RANGE] at FADE_SIZE steps.
+FADE_RANGE, FADE_SIZE = 16.0, 2048
+
 #: Samples per pixel side of the visibility buffer.
 SUPERSAMPLE = 2
 
@@ -97,13 +182,16 @@ class GeometryRenderer:
         light: :class:`engine.render.looks.Light`.
         kinds: the scene's particle kinds; those with a Mesh look are drawn here.
         supersample: samples per pixel side (:data:`SUPERSAMPLE`: 4 samples per pixel).
+        depth_read: whether sprites depth-test against ``sample_depth``; without
+            them the shade pass does not write it.
     """
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
-                 balls=(), kinds=(), supersample: int = SUPERSAMPLE):
+                 balls=(), kinds=(), supersample: int = SUPERSAMPLE, depth_read: bool = True):
         self.pool = pool
         self.framebuffer = framebuffer
         self.ss = supersample
+        self.depth_read = depth_read
         self.width, self.height = framebuffer.width * supersample, framebuffer.height * supersample
         self.raster = Raster(self.width, self.height, supersample)
         self.light_direction = light.direction
@@ -151,6 +239,7 @@ class GeometryRenderer:
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
         self.balls = [(b.center, b.radius, _pattern_func(b.pattern)) for b in balls]
+        self.has_balls = bool(self.balls)
         self.has_meshes = any(isinstance(k.look, Mesh) for k in kinds)
         self.meshes = None
         if self.has_meshes:
@@ -158,11 +247,16 @@ class GeometryRenderer:
                                         BALL_BASE - len(self.balls), _pattern_func)
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
-        # Pixels wholly on the floor are lit once, not per sample (ball shadows need every sample).
-        self.floor_per_pixel = self.has_floor and not self.balls
         if floor is not None:
             self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
-            self.floor_pattern = _pattern_func(floor.pattern)
+            self.floor_pattern = _filtered_pattern_func(floor.pattern)
+            self.floor_fade_table = fields.scalar(ti.f32, FADE_SIZE + 2)
+            fields.fill(self.floor_fade_table,
+                        np.exp(-np.arange(FADE_SIZE + 2) * (FADE_RANGE / FADE_SIZE)).astype(np.float32))
+        # The image's own grid, for the ray through each pixel's centre.
+        self.pixel_raster = Raster(framebuffer.width, framebuffer.height)
+        # Each ball's bounding rectangle of samples this frame: x0, y0, x1, y1.
+        self.ball_box = fields.vector(4, ti.i32, max(len(self.balls), 1))
 
     @staticmethod
     def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE) -> list:
@@ -175,7 +269,7 @@ class GeometryRenderer:
         return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls) or self.has_meshes
 
     def stage_names(self) -> list[str]:
-        names = ["render: floor"] if self.has_floor else []
+        names = ["render: floor (ray-plane, shaded per pixel)"] if self.has_floor else []
         names += [f"render: ball of radius {radius:g} m" for _c, radius, _p in self.balls]
         if self.has_triangles:
             names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
@@ -222,16 +316,17 @@ class GeometryRenderer:
         if ti.static(self.orients_meshes):
             for i in range(p.capacity):
                 self.meshes.orient(i)  # each mesh particle's rotation, once per frame
+        for b, ball in ti.static(enumerate(self.balls)):
+            self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
+        # The floor is not drawn here: the shade pass meets each pixel's ray with its plane.
         for y, x in self.visibility:
             key = ti.u64(EMPTY)
-            if ti.static(self.has_floor):
-                t = self._floor_distance(y, x, view)
-                if t > 0.0:
-                    key = self._key(t, FLOOR)
             for b, ball in ti.static(enumerate(self.balls)):
-                t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
-                if t > 0.0:
-                    key = ti.min(key, self._key(t, BALL_BASE - b))
+                box = self.ball_box[b]
+                if box[0] <= x <= box[2] and box[1] <= y <= box[3]:
+                    t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
+                    if t > 0.0:
+                        key = ti.min(key, self._key(t, BALL_BASE - b))
             self.visibility[y, x] = key
         if ti.static(self.has_triangles):
             for k in range(self.triangle_count):
@@ -329,13 +424,35 @@ class GeometryRenderer:
                         ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
-    def _floor_distance(self, y: ti.i32, x: ti.i32, view: ti.template()) -> ti.f32:
-        """View depth where sample (y, x)'s ray meets the floor, or -1 if it does not."""
-        ray = sample_ray(view, self.raster, y, x)
+    def _floor_distance(self, ray: vec3, eye: vec3) -> ti.f32:
+        """View depth where ``ray`` (unit depth along forward) meets the floor plane, or -1 if it does not."""
         t = -1.0
-        if ray.y * (self.floor_height - view.eye.y) > 0.0:
-            t = (self.floor_height - view.eye.y) / ray.y
+        if ray.y * (self.floor_height - eye.y) > 0.0:
+            t = (self.floor_height - eye.y) / ray.y
         return t
+
+    @ti.func
+    def _ball_box(self, centre: vec3, radius: ti.f32, view: ti.template()):
+        """The rectangle of samples (x0, y0, x1, y1) that a ball can cover, the whole grid if unsure.
+
+        The ball lies inside its axis-aligned bounding cube; with all eight corners
+        in front of the near plane, projection maps the cube's convex hull into the
+        convex hull of the projected corners, so their bounding box holds the ball.
+        """
+        lo, hi = vec2(3.0e38), vec2(-3.0e38)
+        in_front = True
+        for corner in ti.static(range(8)):
+            offset = vec3(1.0 if corner & 1 else -1.0, 1.0 if corner & 2 else -1.0, 1.0 if corner & 4 else -1.0)
+            s, z = project(view, self.raster, centre + offset * radius)
+            if z <= NEAR:
+                in_front = False
+            lo, hi = ti.min(lo, s), ti.max(hi, s)
+        grid = vec2(self.width - 1.0, self.height - 1.0)
+        first, last = vec2(0.0), grid
+        if in_front:  # clamped before the cast: a corner just past the near plane projects far off the grid
+            first = ti.math.clamp(ti.floor(lo) - 1.0, -1.0, grid + 1.0)
+            last = ti.math.clamp(ti.ceil(hi) + 1.0, -1.0, grid + 1.0)
+        return ti.Vector([ti.i32(first.x), ti.i32(first.y), ti.i32(last.x), ti.i32(last.y)])
 
     @ti.func
     def _ball_distance(self, y: ti.i32, x: ti.i32, centre: vec3, radius: ti.f32, view: ti.template()) -> ti.f32:
@@ -423,85 +540,151 @@ class GeometryRenderer:
         return self._lit(albedo, n)
 
     @ti.func
-    def _shade_floor(self, y: ti.i32, x: ti.i32, depth: ti.f32, view: ti.template()):
-        """The floor's lit colour at sample (y, x), and how much of it is left after the distance fade."""
-        ground = view.eye + sample_ray(view, self.raster, y, x) * depth
-        return self._light_floor(ground, self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile), view.eye)
+    def _floor_albedo(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3, eye: vec3) -> vec3:
+        """The floor pattern's mean over the footprint of a cell whose ray ``ray`` meets the floor at depth ``t``.
+
+        ``step_x``, ``step_y``: the change of the ray across the cell. The ground
+        point g = eye + r (h - eye.y) / r.y moves by t (s - r s.y / r.y) for a
+        change s of the ray (the derivative of the ray-plane intersection), so the
+        footprint is the parallelogram those two vectors span; the pattern is
+        box-filtered over its bounding box in uv.
+        """
+        inverse_y = 1.0 / ray.y
+        along_x = t * (step_x - ray * (step_x.y * inverse_y))
+        along_y = t * (step_y - ray * (step_y.y * inverse_y))
+        ground = eye + ray * t
+        centre = vec2(ground.x, ground.z)
+        half = 0.5 * (ti.abs(vec2(along_x.x, along_x.z)) + ti.abs(vec2(along_y.x, along_y.z)))
+        inverse_tile = 1.0 / self.floor_tile
+        return self.floor_pattern((centre - half) * inverse_tile, (centre + half) * inverse_tile)
 
     @ti.func
-    def _light_floor(self, ground: vec3, albedo: vec3, eye: vec3):
-        """Lit floor colour at world point ``ground`` of ``albedo``, and the share left after the distance fade."""
-        normal = vec3(0.0, 1.0, 0.0)
+    def _floor_light(self, ground: vec3, eye: vec3) -> ti.f32:
+        """The factor that lights the floor's albedo at world point ``ground``: diffuse, ambient and ball shadows.
+
+        The floor's normal is constant, so the light is a factor on the albedo
+        (:meth:`_lit`). A ball's shadow along the light leaves only the ambient
+        share; the sky a ball hides nearby (the solid angle it covers, roughly
+        (r / d)^2) darkens the floor under it: it rests, not floats.
+        """
+        normal_y = 1.0
         if eye.y < self.floor_height:
-            normal = vec3(0.0, -1.0, 0.0)
-        # Fade into the background with distance: no aliasing at the horizon.
-        fade = ti.exp(-((ground - eye).norm() / self.floor_extent) ** 2)
-        lit = self._lit(albedo, normal)
+            normal_y = -1.0
+        light = vec3(self.light_direction)
+        diffuse = ti.max(normal_y * light.y, 0.0) * self.light_intensity
+        factor = self.ambient + (1.0 - self.ambient) * diffuse
         for b, ball in ti.static(enumerate(self.balls)):
             centre, radius = vec3(ball[0]), ball[1]
-            # A ball's shadow along the light, and the occlusion of the sky near it
-            # (the solid angle it covers, roughly (r / d)^2): it rests, not floats.
             to_centre = centre - ground
-            along = to_centre.dot(vec3(self.light_direction))
-            if along > 0.0 and (to_centre - along * vec3(self.light_direction)).norm() < radius:
-                lit = albedo * self.ambient
-            lit *= 1.0 - 0.6 * ti.min((radius / to_centre.norm()) ** 2, 1.0)
-        return lit * fade, fade
+            along = to_centre.dot(light)
+            if along > 0.0 and (to_centre - along * light).norm() < radius:
+                factor = self.ambient
+            factor *= 1.0 - 0.6 * ti.min((radius / to_centre.norm()) ** 2, 1.0)
+        return factor
+
+    @ti.func
+    def _floor_fade(self, ground: vec3, eye: vec3) -> ti.f32:
+        """The floor's share left at ``ground`` after fading into the background with distance.
+
+        The fade is what keeps the horizon, where squares shrink below a pixel,
+        from aliasing. Past four extents (a share under 1.2e-7, below float32's
+        step at 1, where a coverage of 1 - share would round to 1) it is 0: the
+        far floor then adds no denormal colour for the resolve to grind through.
+        exp(-u) is read from a table over [0, 16] with linear interpolation (the
+        libm call cost a third of the floor's time): its error is under
+        h^2 / 8 · max|exp''| = (16 / 2048)^2 / 8 = 7.7e-6, a 500th of an 8-bit level.
+        """
+        u = ((ground - eye).norm() / self.floor_extent) ** 2
+        out = 0.0
+        if u < FADE_RANGE:
+            position = u * (FADE_SIZE / FADE_RANGE)
+            i = ti.i32(position)
+            f = position - i
+            out = self.floor_fade_table[i] * (1.0 - f) + self.floor_fade_table[i + 1] * f
+        return out
+
+    @ti.func
+    def _pixel_steps(self, view: ti.template()):
+        """The eye [m], and how a :func:`sample_ray` changes over one image pixel to the right and down."""
+        eye, right, up, focal = view.eye, view.right, view.up, view.focal
+        return eye, right / focal, -up / focal
 
     @ti.kernel
     def shade(self, view: View):
-        """Resolve each output pixel's samples into the framebuffer's geometry layer."""
+        """Resolve each output pixel's samples, and the floor under them, into the framebuffer's geometry layer.
+
+        The floor is never in the visibility buffer: each pixel's ray meets its
+        plane here. A pixel none of whose samples hold a primitive (most of a
+        quiet frame) sees only floor or background and is shaded once, at its
+        centre, with the pattern box-filtered over its footprint (ball shadows,
+        which have hard edges, are still looked up at every sample). Only a pixel
+        that a primitive reaches is shaded per sample, the floor at a sample where
+        it is nearer than the sample's primitive or where there is none.
+        """
         fb = self.framebuffer
         s = ti.static(self.ss)
         for y, x in fb.geometry_color:
+            # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
+            origin, step_x, step_y = self._pixel_steps(view)
+            ray = sample_ray(view, self.pixel_raster, y, x)
+            empty = True
+            for sy, sx in ti.static(ti.ndrange(s, s)):
+                if self.visibility[y * s + sy, x * s + sx] != ti.u64(EMPTY):
+                    empty = False
             color = vec3(0.0)
-            covered = 0
-            covered_weight = 0.0  # corrections to coverage for faded floor samples
-            floor_only = False
-            if ti.static(self.floor_per_pixel):
-                # All of a pixel's samples on the floor (much of most frames): its
-                # pattern at each sample, but the light and fade, which vary
-                # smoothly, once at the pixel's centre.
-                floor_only = True
-                for sy, sx in ti.static(ti.ndrange(s, s)):
-                    key = self.visibility[y * s + sy, x * s + sx]
-                    if key == ti.u64(EMPTY) or ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32) != FLOOR:
-                        floor_only = False
-                if floor_only:
-                    ray = vec3(0.0)
-                    albedo = vec3(0.0)
+            coverage = 0.0
+            if empty:
+                t = -1.0
+                if ti.static(self.has_floor):
+                    t = self._floor_distance(ray, origin)
+                    if t > 0.0:
+                        fade = self._floor_fade(origin + ray * t, origin)
+                        if fade > 0.0:
+                            light = 0.0
+                            if ti.static(self.has_balls):
+                                for sy, sx in ti.static(ti.ndrange(s, s)):
+                                    cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                    light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
+                                                               origin) / (s * s)
+                            else:
+                                light = self._floor_light(origin + ray * t, origin)
+                            color = self._floor_albedo(ray, t, step_x, step_y, origin) * (light * fade)
+                            coverage = fade
+                if ti.static(self.depth_read):
                     for sy, sx in ti.static(ti.ndrange(s, s)):
-                        py, px = y * s + sy, x * s + sx
-                        depth = ti.bit_cast(ti.cast(self.visibility[py, px] >> ti.u64(32), ti.u32), ti.f32)
-                        cell_ray = sample_ray(view, self.raster, py, px)
-                        ground = view.eye + cell_ray * depth
-                        albedo += self.floor_pattern(vec2(ground.x, ground.z) / self.floor_tile)
-                        ray += cell_ray
-                        self.sample_depth[py, px] = depth
-                    ray /= s * s  # the ray through the pixel's centre (rays are affine in the sample position)
-                    centre = view.eye + ray * ((self.floor_height - view.eye.y) / ray.y)
-                    shaded, fade = self._light_floor(centre, albedo / (s * s), view.eye)
-                    color = shaded * (s * s)
-                    covered = s * s
-                    covered_weight = (fade - 1.0) * (s * s)
-            if not floor_only:
+                        depth = 3.0e38
+                        if ti.static(self.has_floor):
+                            if t > 0.0:
+                                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                depth = self._floor_distance(cell, origin)
+                        self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
+            else:
+                covered = 0.0
                 for sy, sx in ti.static(ti.ndrange(s, s)):
                     py, px = y * s + sy, x * s + sx
                     key = self.visibility[py, px]
                     depth = 3.0e38
+                    primitive = -1
                     if key != ti.u64(EMPTY):
                         depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
                         primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+                    if ti.static(self.has_floor):
+                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                        t = self._floor_distance(cell, origin)
+                        if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
+                            ground = origin + cell * t
+                            fade = self._floor_fade(ground, origin)
+                            if fade > 0.0:
+                                albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
+                                color += albedo * (self._floor_light(ground, origin) * fade)
+                                covered += fade
+                            depth, primitive = t, -1
+                    if primitive >= 0:
                         q = vec2(px + 0.5, py + 0.5)
-                        covered += 1
-                        if ti.static(self.has_floor):
-                            if primitive == FLOOR:
-                                shaded, fade = self._shade_floor(py, px, depth, view)
-                                color += shaded
-                                covered_weight += fade - 1.0
+                        covered += 1.0
                         for b, ball in ti.static(enumerate(self.balls)):
                             if primitive == BALL_BASE - b:
-                                surface = view.eye + sample_ray(view, self.raster, py, px) * depth
+                                surface = origin + sample_ray(view, self.raster, py, px) * depth
                                 n = (surface - vec3(ball[0])) / ball[1]
                                 uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi),
                                           ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
@@ -515,9 +698,12 @@ class GeometryRenderer:
                         if ti.static(self.has_meshes):
                             if self.meshes.first <= primitive < self.meshes.end:
                                 color += self._shade_mesh(primitive, q, view)
-                    self.sample_depth[py, px] = depth
-            fb.geometry_color[y, x] = color / (s * s)
-            fb.geometry_coverage[y, x] = (covered + covered_weight) / (s * s)
+                    if ti.static(self.depth_read):
+                        self.sample_depth[py, px] = depth
+                color /= s * s
+                coverage = covered / (s * s)
+            fb.geometry_color[y, x] = color
+            fb.geometry_coverage[y, x] = coverage
 
     @ti.func
     def visible_fraction(self, y: ti.i32, x: ti.i32, depth: ti.f32) -> ti.f32:
