@@ -130,9 +130,10 @@ def test_network_solvers_allocate_the_scratch_they_declare(name):
     assert bytes_per(springs) == solver.spring_scratch_bytes
 
 
-@pytest.mark.parametrize("name", preset_names())
+@pytest.mark.parametrize("name", [n for n in preset_names() if load_scene(n).networks])
 def test_presets_stay_finite_at_24_fps_with_stiffness_raised_tenfold(name):
-    """Automatic substeps keep even ten times stiffer springs inside the explicit bound."""
+    """Automatic substeps keep even ten times stiffer springs inside the explicit bound (the
+    presets with spring networks: in the others there is no stiffness to raise)."""
     scene = load_scene(name)
     networks = tuple(dataclasses.replace(n, stiffness=n.stiffness * 10) for n in scene.networks)
     scene = resolve_substeps(dataclasses.replace(scene, fps=24.0, networks=networks), "symplectic-euler")
