@@ -104,6 +104,11 @@ def has_translucent(scene: Scene) -> bool:
     return any(KindLook(k.look, None, None).over for k in scene.kinds)
 
 
+def has_reducible(scene: Scene) -> bool:
+    """Whether some translucent kind may be drawn at reduced resolution (:attr:`KindLook.reducible`)."""
+    return any(KindLook(k.look, None, None).over and KindLook(k.look, None, None).reducible for k in scene.kinds)
+
+
 def estimate_bytes(scene: Scene, width: int, height: int, integrator: str | None = None) -> int:
     """Device memory [bytes] the scene's fields will take at ``width`` × ``height`` px, before allocating them.
 
@@ -140,7 +145,7 @@ def _image_bytes(scene: Scene, width: int, height: int) -> int:
     if geometry:
         total += layout_bytes(GeometryRenderer.sample_layout(width, height))
     if over:
-        total += layout_bytes(TranslucentRenderer.layout(scene.capacity, width, height))
+        total += layout_bytes(TranslucentRenderer.layout(scene.capacity, width, height, has_reducible(scene)))
     if scene.bloom is not None:
         total += layout_bytes(BloomStage.layout(scene.bloom, width, height))
     return total

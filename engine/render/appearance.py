@@ -48,6 +48,9 @@ class KindLook:
         self.has_constant_color = self.color is not None
         self.has_constant_size = self.size is not None
         self.textured = self.is_sprite and look.shape != "soft"
+        # Smooth images with no sharp detail, which the translucent pass may
+        # draw at reduced resolution when they are big on screen.
+        self.reducible = self.is_sprite and isinstance(look.shape, str) and look.shape in ("soft", "smoke")
         # Procedural images vanish outside their inscribed circle, so a turned
         # one reaches only its radius; a user's image may fill its corners.
         self.round = self.is_sprite and isinstance(look.shape, str)

@@ -22,6 +22,40 @@ Sorting and compositing are binned into square tiles, all in one launch:
 The result is bit-identical for any thread count without a global sort or
 any float atomics. A frame with more overlaps than the entry list holds
 drops the excess and counts it (``dropped`` in :meth:`dropped_count`).
+
+Big soft sprites at reduced resolution
+--------------------------------------
+
+Most of a smoke frame's cost is big puffs covering thousands of pixels each,
+whose images have no detail a pixel wide. As in game engines' off-screen
+particles (Cantlay, "High-Speed, Off-Screen Particles", GPU Gems 3 ch. 23),
+such sprites are composited into smaller buffers and upsampled. The rule, per
+sprite and per frame, from its drawn screen radius r [px]: a ``"soft"`` or
+``"smoke"`` sprite with r >= ``HALF_FROM`` (12 px) goes to the half-resolution
+layer, with r >= ``QUARTER_FROM`` (40 px) to the quarter-resolution one, so a
+reduced sprite always spans at least 6 (half) or 10 (quarter) of its layer's
+pixels in radius, and bilinear upsampling blurs it by under a sixth of its
+radius, which its falloff already hides; every other sprite (textures,
+stars, flares, flipbooks, and small soft ones) stays at full resolution.
+
+The two reduced layers live in one packed field (half above quarter) and are
+binned into their own 32-pixel tiles in the same entry list, so the pass is
+still one launch: tiles of all three layers composite in parallel, each in
+depth order. Each layer also keeps its opacity-weighted depth sum Σ T α z.
+Against opaque geometry a reduced pixel tests the nearest of the samples it
+covers, so smoke never reaches across an object's edge; upsampling is
+bilateral (bilinear weights times (1 − (Δ / σ)²)², Δ the relative depth
+difference to the full-resolution pixel's farthest sample, nearest-depth
+where no neighbour matches, as in Bavoil's nearest-depth upsampling), then
+scaled by the share of the pixel's samples behind the layer's mean depth, so
+an antialiased edge pixel takes as much smoke as at full resolution.
+
+The three layers meet per pixel in the order of their mean depths: two
+layers whose mean depths differ by more than ``ORDER_BLEND`` (10 %) of the
+depth are composited strictly nearer over farther, closer ones blend the two
+orders linearly, so a sprite that changes layer never flips what is in front
+and no pixel pops between frames. Order is exact within a layer and between
+layers that do not interleave in depth at a pixel.
 """
 
 
@@ -48,11 +82,25 @@ ENTRIES_PER_SLOT = 6
 MIN_ENTRIES, MAX_ENTRIES = 1 << 16, 1 << 23
 #: Below this transmittance a pixel counts as opaque and takes no more sprites.
 OPAQUE = 1.0 / 1024.0
+#: Drawn radius [px] from which a soft sprite goes to the half- and to the
+#: quarter-resolution layer (see the module docstring for why these values).
+HALF_FROM, QUARTER_FROM = 12.0, 40.0
+#: Reach of the upsampling's depth weight (1 − (Δ / σ)²)², Δ the relative depth
+#: difference: a sloping floor changes depth by under 6 % across four pixels
+#: near the horizon, an object's edge by far more.
+DEPTH_SIGMA = 0.15
+#: Relative difference of two layers' mean depths over which their order blends.
+ORDER_BLEND = 0.1
 
 
 def tile_grid(width: int, height: int) -> tuple[int, int]:
     """Tiles across and down an image of ``width`` × ``height`` px, the last ones partly filled."""
     return -(-width // TILE), -(-height // TILE)
+
+
+def reduced_size(width: int, height: int, factor: int) -> tuple[int, int]:
+    """Pixels across and down the layer at 1 / ``factor`` of a ``width`` × ``height`` image."""
+    return -(-width // factor), -(-height // factor)
 
 
 def entry_capacity(capacity: int) -> int:
@@ -72,23 +120,58 @@ class TranslucentRenderer:
         self.raster = Raster(framebuffer.width, framebuffer.height)
         self.geometry = geometry
         self.has_geometry = geometry is not None
+        self.samples_per_side = geometry.ss if geometry is not None else 1  # opaque depth samples a pixel
         self.max_radius = max_radius(framebuffer.height)
-        self.tiles_x, self.tiles_y = tile_grid(framebuffer.width, framebuffer.height)
+        width, height = framebuffer.width, framebuffer.height
+        self.half_from, self.quarter_from = HALF_FROM, QUARTER_FROM
+        self.reduces = self.half_from < self.max_radius and any(look.reducible for _k, look in self.over_looks)
+        self.levels = self.level_grids(width, height, self.reduces)
+        self.tiles_x, self.tiles_y = self.levels[0][4], self.levels[0][5]
+        self.tile_total = self.levels[-1][6] + self.levels[-1][4] * self.levels[-1][5]
         self.entry_count = entry_capacity(pool.capacity)
-        fields.allocate(self, self.layout(pool.capacity, framebuffer.width, framebuffer.height))
+        fields.allocate(self, self.layout(pool.capacity, width, height, self.reduces))
 
     @staticmethod
-    def layout(capacity: int, width: int, height: int) -> list:
-        """Every field of the pass over a pool of ``capacity`` slots, as (FieldSpec, shape) pairs."""
-        tiles_x, tiles_y = tile_grid(width, height)
-        tiles, spec = tiles_x * tiles_y, fields.FieldSpec
-        return [(spec("tile_count", ti.i32), tiles), (spec("tile_start", ti.i32), tiles + 1),
-                (spec("tile_fill", ti.i32), tiles), (spec("entries", ti.u64), entry_capacity(capacity)),
-                (spec("dropped", ti.i64), ())]
+    def level_grids(width: int, height: int, reduces: bool) -> list[tuple[int, ...]]:
+        """Per layer (full, then half and quarter where sprites may be reduced): (factor, first row
+        in its field, width, height [its px], tiles across, tiles down, index of its first tile)."""
+        levels, base, row = [], 0, 0
+        for factor in (1, 2, 4) if reduces else (1,):
+            w, h = reduced_size(width, height, factor)
+            tiles_x, tiles_y = tile_grid(w, h)
+            levels.append((factor, row, w, h, tiles_x, tiles_y, base))
+            base += tiles_x * tiles_y
+            row += h if factor > 1 else 0
+        return levels
+
+    @staticmethod
+    def layout(capacity: int, width: int, height: int, reduces: bool = False) -> list:
+        """Every field of the pass over a pool of ``capacity`` slots, as (FieldSpec, shape) pairs.
+
+        ``reduces``: whether some translucent kind may be drawn at reduced resolution
+        (:attr:`engine.render.appearance.KindLook.reducible`), which adds the reduced layers.
+        """
+        levels = TranslucentRenderer.level_grids(width, height, reduces)
+        tiles, spec = sum(lv[4] * lv[5] for lv in levels), fields.FieldSpec
+        layout = [(spec("tile_count", ti.i32), tiles), (spec("tile_start", ti.i32), tiles + 1),
+                  (spec("tile_fill", ti.i32), tiles), (spec("entries", ti.u64), entry_capacity(capacity)),
+                  (spec("dropped", ti.i64), ())]
+        if reduces:
+            # The half layer's rows, then the quarter layer's, as wide as the half layer.
+            packed = (levels[1][3] + levels[2][3], levels[1][2])
+            layout += [(spec("over_depth", ti.f32), (height, width)),  # full layer's Σ T α z [m]
+                       (spec("reduced_over", ti.f32, (4,)), packed),  # premultiplied colour, transmittance
+                       (spec("reduced_layer_depth", ti.f32), packed),  # Σ T α z [m]
+                       (spec("reduced_depth", ti.f32), packed)]  # nearest opaque depth it covers [m]
+        return layout
 
     def stage_names(self) -> list[str]:
         names = sorted({k.look.name for k in self.looks if k.over})
-        return [f"render: {n}s (premultiplied over, depth-sorted in {TILE} px tiles)" for n in names]
+        out = [f"render: {n}s (premultiplied over, depth-sorted in {TILE} px tiles)" for n in names]
+        if self.reduces:
+            out.append(f"render: soft translucent sprites from {HALF_FROM:g} px radius at half, from "
+                       f"{QUARTER_FROM:g} px at quarter resolution, upsampled against depth")
+        return out
 
     def dropped_count(self) -> int:
         """Sprite-tile overlaps left out since the start for lack of entries."""
@@ -116,33 +199,64 @@ class TranslucentRenderer:
         return centre, zz, r, reach, dim, drawn
 
     @ti.func
-    def _tile_range(self, centre: vec2, reach: ti.f32):
-        fb = self.framebuffer
-        x0 = ti.max(ti.i32(ti.floor(centre.x - reach)), 0)
-        x1 = ti.min(ti.i32(ti.ceil(centre.x + reach)), fb.width - 1)
-        y0 = ti.max(ti.i32(ti.floor(centre.y - reach)), 0)
-        y1 = ti.min(ti.i32(ti.ceil(centre.y + reach)), fb.height - 1)
-        return x0 // TILE, x1 // TILE, y0 // TILE, y1 // TILE, x0 <= x1 and y0 <= y1
+    def _level_of(self, kind: ti.template(), r: ti.f32) -> ti.i32:
+        """The layer a sprite of drawn radius ``r`` [px] goes to: 0 full, 1 half, 2 quarter resolution."""
+        level = 0
+        if ti.static(self.reduces and kind.reducible):
+            if r >= self.quarter_from:
+                level = 2
+            elif r >= self.half_from:
+                level = 1
+        return level
+
+    @ti.func
+    def _grid(self, level: ti.i32):
+        """Layer ``level``'s (factor, first row, width, height, tiles across, first tile)."""
+        f, row0, w, h, tiles_x, _ty, base = ti.static(self.levels[0])
+        factor, row, width, height, across, first = f, row0, w, h, tiles_x, base
+        for lv in ti.static(range(1, len(self.levels))):
+            if level == lv:
+                f, row0, w, h, tiles_x, _ty, base = ti.static(self.levels[lv])
+                factor, row, width, height, across, first = f, row0, w, h, tiles_x, base
+        return factor, row, width, height, across, first
+
+    @ti.func
+    def _pixel_range(self, centre: vec2, reach: ti.f32, level: ti.i32):
+        """Layer ``level``'s pixels (x0, x1, y0, y1) a sprite reaches; layer 0's are the image's."""
+        factor, _row, width, height, _across, _first = self._grid(level)
+        lo_x, hi_x, lo_y, hi_y = centre.x - reach, centre.x + reach, centre.y - reach, centre.y + reach
+        if level > 0:
+            inv = 1.0 / factor
+            lo_x, hi_x, lo_y, hi_y = lo_x * inv, hi_x * inv, lo_y * inv, hi_y * inv
+        x0 = ti.max(ti.i32(ti.floor(lo_x)), 0)
+        x1 = ti.min(ti.i32(ti.ceil(hi_x)), width - 1)
+        y0 = ti.max(ti.i32(ti.floor(lo_y)), 0)
+        y1 = ti.min(ti.i32(ti.ceil(hi_y)), height - 1)
+        return x0, x1, y0, y1
 
     @ti.func
     def _tiles_of(self, i: ti.i32, view: ti.template()):
-        """Tiles (tx0, tx1, ty0, ty1) a translucent particle ``i`` touches, its sort key
-        (view depth bits << 32 | slot: unique, so the order never depends on threads), and whether it is drawn."""
-        tx0, tx1, ty0, ty1 = 0, 0, 0, 0
+        """Tiles (tx0, tx1, ty0, ty1) of its layer a translucent particle ``i`` touches, the index of that
+        layer's first tile and its tiles across, its sort key (view depth bits << 32 | slot: unique, so the
+        order never depends on threads), and whether it is drawn."""
+        tx0, tx1, ty0, ty1, first, across = 0, 0, 0, 0, 0, 0
         key = ti.u64(0)
         drawn = False
         if self.pool.state[i] == SlotState.ALIVE:
-            tx0, tx1, ty0, ty1, key, drawn = dispatch(self.pool.kind_of(i), self.over_looks, self._tiles_of_kind,
-                                                      (i, view), (0, 0, 0, 0, ti.u64(0), False))
-        return tx0, tx1, ty0, ty1, key, drawn
+            tx0, tx1, ty0, ty1, first, across, key, drawn = dispatch(
+                self.pool.kind_of(i), self.over_looks, self._tiles_of_kind, (i, view),
+                (0, 0, 0, 0, 0, 0, ti.u64(0), False))
+        return tx0, tx1, ty0, ty1, first, across, key, drawn
 
     @ti.func
     def _tiles_of_kind(self, kind: ti.template(), i: ti.i32, view: ti.template()):
         """:meth:`_tiles_of` for particle ``i`` of the translucent look ``kind``."""
         centre, z, r, reach, dim, shown = self._footprint(i, kind, view)
-        tx0, tx1, ty0, ty1, on_screen = self._tile_range(centre, reach)
+        level = self._level_of(kind, r)
+        _factor, _row, _width, _height, across, first = self._grid(level)
+        x0, x1, y0, y1 = self._pixel_range(centre, reach, level)
         key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
-        return tx0, tx1, ty0, ty1, key, shown and on_screen
+        return x0 // TILE, x1 // TILE, y0 // TILE, y1 // TILE, first, across, key, shown and x0 <= x1 and y0 <= y1
 
     @ti.func
     def _seen(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
@@ -162,8 +276,30 @@ class TranslucentRenderer:
         return seen
 
     @ti.func
-    def _composite(self, kind: ti.template(), i: ti.i32, tx: ti.i32, ty: ti.i32, view: ti.template()):
-        """Composite sprite ``i`` under what its pixels of tile (ty, tx) already hold."""
+    def _seen_reduced(self, row: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+        """:meth:`_seen` for a reduced layer's pixel, against the nearest opaque depth it covers."""
+        behind = self.reduced_depth[row, x] - depth
+        seen = 1.0 if behind > 0.0 else 0.0
+        if ti.static(soft > 0.0):
+            seen = ti.math.clamp(behind / soft, 0.0, 1.0)
+        return seen
+
+    @ti.func
+    def _composite(self, kind: ti.template(), i: ti.i32, tx: ti.i32, ty: ti.i32, level: ti.i32,
+                   view: ti.template()):
+        """Composite sprite ``i`` under what its pixels of tile (ty, tx) of layer ``level`` already hold."""
+        if ti.static(self.reduces and kind.reducible):
+            if level > 0:
+                self._composite_in(kind, i, tx, ty, level, view, True)
+            else:
+                self._composite_in(kind, i, tx, ty, level, view, False)
+        else:
+            self._composite_in(kind, i, tx, ty, level, view, False)
+
+    @ti.func
+    def _composite_in(self, kind: ti.template(), i: ti.i32, tx: ti.i32, ty: ti.i32, level: ti.i32,
+                      view: ti.template(), reduced: ti.template()):
+        """:meth:`_composite` into the full layer (``fb.over``) or a ``reduced`` one."""
         fb = self.framebuffer
         look = self.appearance
         centre, z, r, reach, dim, drawn = self._footprint(i, kind, view)
@@ -173,26 +309,157 @@ class TranslucentRenderer:
         theta = look.angle(i)
         c, s = ti.cos(theta), ti.sin(theta)
         first, second, w = look.frame(i, kind, a)
-        x0 = ti.max(ti.i32(ti.floor(centre.x - reach)), tx * TILE)
-        x1 = ti.min(ti.i32(ti.ceil(centre.x + reach)), ti.min((tx + 1) * TILE, fb.width) - 1)
-        y0 = ti.max(ti.i32(ti.floor(centre.y - reach)), ty * TILE)
-        y1 = ti.min(ti.i32(ti.ceil(centre.y + reach)), ti.min((ty + 1) * TILE, fb.height) - 1)
+        factor, row, width, height, _across, _first = self._grid(level)
+        x0, x1, y0, y1 = self._pixel_range(centre, reach, level)
+        x0, x1 = ti.max(x0, tx * TILE), ti.min(x1, ti.min((tx + 1) * TILE, width) - 1)
+        y0, y1 = ti.max(y0, ty * TILE), ti.min(y1, ti.min((ty + 1) * TILE, height) - 1)
         inv_r = 1.0 / r
         for py in range(y0, y1 + 1):
             for px in range(x0, x1 + 1):
-                held = fb.over[py, px]
+                held = vec4(0.0)
+                if ti.static(reduced):
+                    held = self.reduced_over[row + py, px]
+                else:
+                    held = fb.over[py, px]
                 if held.w > OPAQUE:
                     offset = vec2(ti.f32(px) + 0.5 - centre.x, centre.y - ti.f32(py) - 0.5) * inv_r
+                    if ti.static(reduced):  # the reduced pixel's centre in image pixels
+                        offset = vec2((ti.f32(px) + 0.5) * factor - centre.x,
+                                      centre.y - (ti.f32(py) + 0.5) * factor) * inv_r
                     texel = look.coverage(kind, offset, c, s, first, second, w)
                     alpha = ti.min(texel.w * opacity, 1.0)
                     if alpha > 0.0:
                         seen = 1.0
                         if ti.static(self.has_geometry):
-                            seen = self._seen(py, px, z, kind.soft)
+                            if ti.static(reduced):
+                                seen = self._seen_reduced(row + py, px, z, kind.soft)
+                            else:
+                                seen = self._seen(py, px, z, kind.soft)
                         alpha *= seen
                         premultiplied = color * texel.xyz * (opacity * seen)
                         # "under": what is already composited lies in front.
-                        fb.over[py, px] = vec4(held.xyz + held.w * premultiplied, held.w * (1.0 - alpha))
+                        under = vec4(held.xyz + held.w * premultiplied, held.w * (1.0 - alpha))
+                        if ti.static(reduced):
+                            self.reduced_over[row + py, px] = under
+                            self.reduced_layer_depth[row + py, px] += held.w * alpha * z
+                        else:
+                            fb.over[py, px] = under
+                            if ti.static(self.reduces):
+                                self.over_depth[py, px] += held.w * alpha * z
+
+    # -- the reduced layers -------------------------------------------------
+
+    @ti.func
+    def _prepare_half(self, qy: ti.i32, qx: ti.i32):
+        """Clear a half layer's pixel and find the nearest opaque depth it covers."""
+        self.reduced_over[qy, qx] = vec4(0.0, 0.0, 0.0, 1.0)
+        self.reduced_layer_depth[qy, qx] = 0.0
+        if ti.static(self.has_geometry):
+            g = self.geometry
+            s = ti.static(g.ss)
+            nearest = 3.0e38
+            for sy, sx in ti.static(ti.ndrange(2 * s, 2 * s)):
+                y, x = qy * 2 * s + sy, qx * 2 * s + sx
+                if y < self.framebuffer.height * s and x < self.framebuffer.width * s:
+                    nearest = ti.min(nearest, g.sample_depth[y, x])
+            self.reduced_depth[qy, qx] = nearest
+
+    @ti.func
+    def _prepare_quarter(self, qy: ti.i32, qx: ti.i32):
+        """Clear a quarter layer's pixel and take the nearest depth of the half pixels it covers."""
+        row0, half_w, half_h = ti.static(self.levels[2][1], self.levels[1][2], self.levels[1][3])
+        self.reduced_over[row0 + qy, qx] = vec4(0.0, 0.0, 0.0, 1.0)
+        self.reduced_layer_depth[row0 + qy, qx] = 0.0
+        if ti.static(self.has_geometry):
+            nearest = 3.0e38
+            for sy, sx in ti.static(ti.ndrange(2, 2)):
+                y, x = qy * 2 + sy, qx * 2 + sx
+                if y < half_h and x < half_w:
+                    nearest = ti.min(nearest, self.reduced_depth[y, x])
+            self.reduced_depth[row0 + qy, qx] = nearest
+
+    @ti.func
+    def _upsample(self, level: ti.template(), y: ti.i32, x: ti.i32, farthest: ti.f32, samples: ti.template()):
+        """Layer ``level`` at image pixel (y, x): (premultiplied colour, transmittance) and Σ T α z."""
+        factor, row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
+        u = (ti.f32(x) + 0.5) * (1.0 / factor) - 0.5
+        v = (ti.f32(y) + 0.5) * (1.0 / factor) - 0.5
+        i0, j0 = ti.i32(ti.floor(u)), ti.i32(ti.floor(v))
+        fx, fy = u - i0, v - j0
+        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
+        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
+        held = vec4(0.0, 0.0, 0.0, 1.0)
+        depth_sum = 0.0
+        empty = True
+        for dy, dx in ti.static(ti.ndrange(2, 2)):
+            if self.reduced_over[row + (y1 if dy else y0), x1 if dx else x0].w < 1.0:
+                empty = False
+        if not empty:  # most pixels of most frames: nothing reduced near them
+            total = 0.0
+            held = vec4(0.0)
+            best = 2.0
+            best_held = vec4(0.0, 0.0, 0.0, 1.0)
+            best_depth = 0.0
+            for dy, dx in ti.static(ti.ndrange(2, 2)):
+                qy, qx = y1 if dy else y0, x1 if dx else x0
+                weight = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
+                sample = self.reduced_over[row + qy, qx]
+                sample_depth = self.reduced_layer_depth[row + qy, qx]
+                if ti.static(self.has_geometry):
+                    # Bilateral: neighbours whose opaque depth differs from this pixel's count less.
+                    z = self.reduced_depth[row + qy, qx]
+                    rel = 1.0 - ti.min(z, farthest) / ti.max(ti.max(z, farthest), NEAR)
+                    weight *= ti.max(1.0 - (rel / DEPTH_SIGMA) ** 2, 0.0) ** 2
+                    if rel < best:
+                        best, best_held, best_depth = rel, sample, sample_depth
+                total += weight
+                held += sample * weight
+                depth_sum += sample_depth * weight
+            if ti.static(self.has_geometry):
+                if total > 1e-3:
+                    held, depth_sum = held / total, depth_sum / total
+                else:  # no neighbour at this depth: the nearest in depth (nearest-depth upsampling)
+                    held, depth_sum = best_held, best_depth
+                # As much of the layer as full resolution would give an antialiased edge pixel.
+                covered = 1.0 - held.w
+                if covered > 0.0:
+                    mean = depth_sum / covered
+                    seen = 0.0
+                    for k in ti.static(range(len(samples))):
+                        seen += 1.0 if samples[k] > mean else 0.0
+                    seen /= len(samples)
+                    held = vec4(held.xyz * seen, 1.0 - covered * seen)
+                    depth_sum *= seen
+        return held, depth_sum
+
+    @ti.func
+    def _merge(self, a: vec4, a_depth: ti.f32, b: vec4, b_depth: ti.f32):
+        """Two layers composited by their mean depths, the orders blended where those are close."""
+        za = a_depth / ti.max(1.0 - a.w, 1e-6)
+        zb = b_depth / ti.max(1.0 - b.w, 1e-6)
+        front = ti.math.clamp(0.5 + 0.5 * (zb - za) / (ORDER_BLEND * ti.max(ti.max(za, zb), NEAR)), 0.0, 1.0)
+        a_over_b = a.xyz + a.w * b.xyz
+        b_over_a = b.xyz + b.w * a.xyz
+        color = a_over_b * front + b_over_a * (1.0 - front)
+        depth = (a_depth + a.w * b_depth) * front + (b_depth + b.w * a_depth) * (1.0 - front)
+        return vec4(color, a.w * b.w), depth
+
+    @ti.func
+    def _join_reduced(self, y: ti.i32, x: ti.i32):
+        """Upsample the reduced layers into ``fb.over`` at pixel (y, x), merged in depth order."""
+        fb = self.framebuffer
+        s = ti.static(self.samples_per_side)
+        samples = ti.Vector([3.0e38] * (s * s))
+        if ti.static(self.has_geometry):
+            g = self.geometry
+            samples = ti.Vector([g.sample_depth[y * s + k // s, x * s + k % s] for k in ti.static(range(s * s))])
+        farthest = samples.max()
+        half, half_depth = self._upsample(1, y, x, farthest, samples)
+        quarter, quarter_depth = self._upsample(2, y, x, farthest, samples)
+        if half.w < 1.0 or quarter.w < 1.0:
+            reduced, reduced_depth = self._merge(half, half_depth, quarter, quarter_depth)
+            fb.over[y, x], _depth = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
+        self.over_depth[y, x] = 0.0
 
     # -- the pass -----------------------------------------------------------
 
@@ -203,17 +470,22 @@ class TranslucentRenderer:
     @ti.kernel
     def _draw(self, view: View):
         p = self.pool
-        tiles = self.tiles_x * self.tiles_y
+        tiles = self.tile_total
+        if ti.static(self.reduces):
+            for qy, qx in ti.ndrange(self.levels[1][3], self.levels[1][2]):
+                self._prepare_half(qy, qx)
+            for qy, qx in ti.ndrange(self.levels[2][3], self.levels[2][2]):
+                self._prepare_quarter(qy, qx)
         # 1. Count each tile's sprites.
         for t in range(tiles):
             self.tile_count[t] = 0
             self.tile_fill[t] = 0
         for i in range(p.capacity):
-            tx0, tx1, ty0, ty1, key, drawn = self._tiles_of(i, view)
+            tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
             if drawn:
                 for ty in range(ty0, ty1 + 1):
                     for tx in range(tx0, tx1 + 1):
-                        ti.atomic_add(self.tile_count[ty * self.tiles_x + tx], 1)
+                        ti.atomic_add(self.tile_count[first + ty * across + tx], 1)
         # 2. Each tile's range of the entry list.
         ti.loop_config(serialize=True)
         for t in range(tiles + 1):
@@ -223,17 +495,17 @@ class TranslucentRenderer:
                 self.tile_start[t] = self.tile_start[t - 1] + self.tile_count[t - 1]
         # 3. Write each sprite's key into its tiles.
         for i in range(p.capacity):
-            tx0, tx1, ty0, ty1, key, drawn = self._tiles_of(i, view)
+            tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
             if drawn:
                 for ty in range(ty0, ty1 + 1):
                     for tx in range(tx0, tx1 + 1):
-                        t = ty * self.tiles_x + tx
+                        t = first + ty * across + tx
                         e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
                         if e < self.entry_count:
                             self.entries[e] = key
                         else:
                             ti.atomic_add(self.dropped[None], 1)
-        # 4. Per tile: sort nearest first, then composite.
+        # 4. Per tile of every layer: sort nearest first, then composite.
         for t in range(tiles):
             start = ti.min(self.tile_start[t], self.entry_count)
             end = ti.min(self.tile_start[t + 1], self.entry_count)
@@ -250,7 +522,16 @@ class TranslucentRenderer:
                         m -= gap
                     self.entries[m] = key
                 gap //= 3
-            tx, ty = t % self.tiles_x, t // self.tiles_x
+            level = 0
+            for lv in ti.static(range(1, len(self.levels))):
+                if t >= self.levels[lv][6]:
+                    level = lv
+            _factor, _row, _width, _height, across, first = self._grid(level)
+            tx, ty = (t - first) % across, (t - first) // across
             for e in range(start, end):
                 i = ti.cast(self.entries[e] & ti.u64(0xFFFFFFFF), ti.i32)
-                dispatch(self.pool.kind_of(i), self.over_looks, self._composite, (i, tx, ty, view))
+                dispatch(self.pool.kind_of(i), self.over_looks, self._composite, (i, tx, ty, level, view))
+        # 5. The reduced layers into the full one.
+        if ti.static(self.reduces):
+            for y, x in ti.ndrange(self.framebuffer.height, self.framebuffer.width):
+                self._join_reduced(y, x)
