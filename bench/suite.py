@@ -56,8 +56,6 @@ QUICK = Plan(ballistic_sizes=(10_000, 100_000), cloth_sides=(32, 64), splat_size
              bandwidth_mb=100, first_frame_size="320x180", timed_presets=("fireworks",),
              fireworks_size=(320, 180))
 
-#: Targets as (series, key, minimum ratio, where).
-SPEEDUP_TARGETS = {"ballistic": 5.0, "cloth": 3.0, "splatting": 10.0}
 #: The engine against its counterparts, side by side in one run: (series, smallest
 #: size, largest size, row key, minimum ratio, what it says). Sizes as
 #: :func:`size_label` counts them (cloth: nodes a side).
@@ -146,16 +144,6 @@ def size_label(name: str, row: dict) -> str:
 def targets(result: dict) -> list[dict]:
     """Each target of the frame budget with its measured figure and whether it is met."""
     out = []
-    for name, minimum in SPEEDUP_TARGETS.items():
-        rows = result["series"][name]["rows"]
-        if name == "cloth":
-            rows = [r for r in rows if r["side"] >= 64]
-        elif name == "splatting":
-            rows = [r for r in rows if r["n"] >= 100_000]
-        for r in rows:
-            out.append({"target": f"{name} {size_label(name, r)}: >= {minimum:g}x NumPy",
-                        "measured": r["speedup_vs_numpy"],
-                        "met": r["speedup_vs_numpy"] >= minimum})
     for name, smallest, largest, key, minimum, says in PEER_TARGETS:
         for r in result["series"][name]["rows"]:
             size = r["side"] if name == "cloth" else r["n"]
@@ -164,15 +152,24 @@ def targets(result: dict) -> list[dict]:
                             "met": r[key] >= minimum})
     for r in result["series"]["ballistic"]["rows"]:
         if r["n"] >= 1_000_000:
-            ratio = r["update_ms"] / r["bandwidth_bound_ms"]
-            out.append({"target": "ballistic 1e6: within 1.2x of the bandwidth bound", "measured": ratio,
-                        "met": ratio <= 1.2})
+            ratio = r["simulate_ms"] / r["bandwidth_bound_ms"]  # the whole frame, lifecycle included
+            out.append({"target": "ballistic 1e6: whole frame within 2x of the bandwidth bound", "measured": ratio,
+                        "met": ratio <= 2.0})
+    timed = {name: p for name, p in result["presets"].items() if p.get("fps")}
+    fps = {name: p["fps"] for name, p in timed.items()}
+    if len(fps) > 1:
+        slowest = min(fps, key=fps.get)
+        size = f"{timed[slowest]['width']}x{timed[slowest]['height']}"
+        out.append({"target": f"every preset >= 30 fps at {size} (slowest: {slowest})",
+                    "measured": fps[slowest], "met": fps[slowest] >= 30.0})
+        median = float(np.median(list(fps.values())))
+        out.append({"target": "the median preset >= 60 fps", "measured": median, "met": median >= 60.0})
     fw = result["fireworks_50k"]
     out.append({"target": f"fireworks {fw['width']}x{fw['height']}, >= 50k live: simulate + render <= 16 ms",
                 "measured": fw["sim_plus_render_ms"], "live": fw["live"],
                 "met": fw["sim_plus_render_ms"] <= 16.0 and fw["live"] >= presets.LIVE_TARGET})
-    out.append({"target": "ember render writes >= 20 frames/s at that size", "measured": fw["written_fps"],
-                "met": fw["written_fps"] >= 20.0})
+    out.append({"target": "ember render writes >= 30 frames/s at that size", "measured": fw["written_fps"],
+                "met": fw["written_fps"] >= 30.0})
     first = result["first_png"]
     out.append({"target": f"first PNG on disk <= 3 s with a warm cache ({first['size']})",
                 "measured": first["warm_cache_s"], "met": bool(first["warm_cache_s"] <= 3.0)})

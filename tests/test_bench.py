@@ -17,7 +17,7 @@ import pytest
 from PIL import Image
 
 import engine
-from bench import ballistic, ballistic_numpy, cloth, splatting
+from bench import ballistic, ballistic_numpy, cloth, splatting, suite
 from bench.measure import scaling_exponent
 from engine.app.discovery import preset_names
 from engine.outputs.png import FrameWriter, encode_png, frame_path
@@ -63,7 +63,7 @@ def test_targets_set_the_engine_beside_both_counterparts(quick_result):
     assert {"ballistic 1e4: within 1.5x of plain Taichi", "ballistic 1e5: >= plain Taichi",
             "ballistic 1e5: >= 1x expert NumPy", "cloth 64²: >= 2x expert NumPy", "cloth 64²: >= plain Taichi",
             "splatting 1e5: >= 2x expert NumPy", "splatting 1e5: >= plain Taichi"} <= named
-    assert "ballistic 1e4: >= 5x NumPy" in named  # the older targets stay
+    assert not any("5x NumPy" in t for t in named)  # against the old, naive NumPy: retired
     for row in (r for s in data["series"].values() for r in s["rows"]):
         assert row["speedup_vs_taichi"] == pytest.approx(row["taichi_ms"] / (row.get("splat_ms") or row["simulate_ms"]))
     assert "| × NumPy | × Taichi |" in stdout
@@ -213,3 +213,24 @@ def test_bench_refuses_a_json_path_it_cannot_write_before_measuring(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"error: --json: folder {missing.parent} does not exist"]
     assert "Starting on arch" not in result.stdout + result.stderr  # nothing measured, Taichi never started
+
+
+def test_preset_targets_take_the_slowest_and_the_median_preset():
+    """Every preset at 30 fps and the median at 60, from the presets' own figures."""
+    ballistic = {"n": 1_000_000, "simulate_ms": 5.0, "bandwidth_bound_ms": 2.0,
+                 "speedup_vs_taichi": 1.0, "speedup_vs_numpy": 2.0}
+    result = {"series": {"ballistic": {"rows": [ballistic]}, "cloth": {"rows": []}, "splatting": {"rows": []}},
+              "presets": {name: {"fps": fps, "width": 1280, "height": 720}
+                          for name, fps in (("a", 90.0), ("b", 40.0), ("c", 70.0), ("d", 20.0))},
+              "fireworks_50k": {"width": 1280, "height": 720, "sim_plus_render_ms": 12.0, "live": 60_000,
+                                "written_fps": 31.0},
+              "first_png": {"size": "1280x720", "warm_cache_s": 1.0}}
+    targets = {t["target"]: t for t in suite.targets(result)}
+    slowest = targets["every preset >= 30 fps at 1280x720 (slowest: d)"]
+    assert slowest["measured"] == 20.0 and not slowest["met"]
+    median = targets["the median preset >= 60 fps"]
+    assert median["measured"] == 55.0 and not median["met"]  # the median of 20, 40, 70, 90
+    bound = targets["ballistic 1e6: whole frame within 2x of the bandwidth bound"]
+    assert bound["measured"] == 2.5 and not bound["met"]
+    assert targets["fireworks 1280x720, >= 50k live: simulate + render <= 16 ms"]["met"]
+    assert targets["ember render writes >= 30 frames/s at that size"]["met"]
