@@ -159,7 +159,8 @@ class TranslucentRenderer:
         if reduces:
             # The half layer's rows, then the quarter layer's, as wide as the half layer.
             packed = (levels[1][3] + levels[2][3], levels[1][2])
-            layout += [(spec("over_depth", ti.f32), (height, width)),  # full layer's Σ T α z [m]
+            layout += [(spec("tile_joins", ti.i32), levels[0][4] * levels[0][5]),  # full tiles to upsample into
+                       (spec("over_depth", ti.f32), (height, width)),  # full layer's Σ T α z [m]
                        (spec("reduced_over", ti.f32, (4,)), packed),  # premultiplied colour, transmittance
                        (spec("reduced_layer_depth", ti.f32), packed),  # Σ T α z [m]
                        (spec("reduced_depth", ti.f32), packed)]  # nearest opaque depth it covers [m]
@@ -448,18 +449,52 @@ class TranslucentRenderer:
     def _join_reduced(self, y: ti.i32, x: ti.i32):
         """Upsample the reduced layers into ``fb.over`` at pixel (y, x), merged in depth order."""
         fb = self.framebuffer
-        s = ti.static(self.samples_per_side)
-        samples = ti.Vector([3.0e38] * (s * s))
-        if ti.static(self.has_geometry):
-            g = self.geometry
-            samples = ti.Vector([g.sample_depth[y * s + k // s, x * s + k % s] for k in ti.static(range(s * s))])
-        farthest = samples.max()
-        half, half_depth = self._upsample(1, y, x, farthest, samples)
-        quarter, quarter_depth = self._upsample(2, y, x, farthest, samples)
-        if half.w < 1.0 or quarter.w < 1.0:
-            reduced, reduced_depth = self._merge(half, half_depth, quarter, quarter_depth)
-            fb.over[y, x], _depth = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
+        if self._reduced_near(1, y, x) or self._reduced_near(2, y, x):  # else both layers are clear here
+            s = ti.static(self.samples_per_side)
+            samples = ti.Vector([3.0e38] * (s * s))
+            if ti.static(self.has_geometry):
+                g = self.geometry
+                samples = ti.Vector([g.sample_depth[y * s + k // s, x * s + k % s]
+                                     for k in ti.static(range(s * s))])
+            farthest = samples.max()
+            half, half_depth = self._upsample(1, y, x, farthest, samples)
+            quarter, quarter_depth = self._upsample(2, y, x, farthest, samples)
+            if half.w < 1.0 or quarter.w < 1.0:
+                reduced, reduced_depth = self._merge(half, half_depth, quarter, quarter_depth)
+                fb.over[y, x], _depth = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
         self.over_depth[y, x] = 0.0
+
+    @ti.func
+    def _reduced_reaches(self, tx: ti.i32, ty: ti.i32) -> ti.i32:
+        """Whether a sprite was binned to a reduced tile that full tile (tx, ty) upsamples from: its
+        pixels read the reduced pixels from one before its first to one past its last, and a
+        reduced tile no sprite was binned to holds none but clear pixels."""
+        reaches = 0
+        for lv in ti.static(range(1, len(self.levels))):
+            factor, _row, width, height, across, _down, first = ti.static(self.levels[lv])
+            per = ti.static(TILE // factor)  # reduced pixels a full tile spans
+            x0, x1 = ti.max(tx * per - 1, 0) // TILE, ti.min(tx * per + per, width - 1) // TILE
+            y0, y1 = ti.max(ty * per - 1, 0) // TILE, ti.min(ty * per + per, height - 1) // TILE
+            for j in range(y0, y1 + 1):
+                for i in range(x0, x1 + 1):
+                    if self.tile_count[first + j * across + i] > 0:
+                        reaches = 1
+        return reaches
+
+    @ti.func
+    def _reduced_near(self, level: ti.template(), y: ti.i32, x: ti.i32) -> ti.i32:
+        """Whether any of the four pixels of layer ``level`` that image pixel (y, x) upsamples from
+        holds light (:meth:`_upsample` reads those four alone)."""
+        factor, row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
+        i0 = ti.i32(ti.floor((ti.f32(x) + 0.5) * (1.0 / factor) - 0.5))
+        j0 = ti.i32(ti.floor((ti.f32(y) + 0.5) * (1.0 / factor) - 0.5))
+        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
+        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
+        near = 0
+        for dy, dx in ti.static(ti.ndrange(2, 2)):
+            if self.reduced_over[row + (y1 if dy else y0), x1 if dx else x0].w < 1.0:
+                near = 1
+        return near
 
     # -- the pass -----------------------------------------------------------
 
@@ -531,7 +566,12 @@ class TranslucentRenderer:
             for e in range(start, end):
                 i = ti.cast(self.entries[e] & ti.u64(0xFFFFFFFF), ti.i32)
                 dispatch(self.pool.kind_of(i), self.over_looks, self._composite, (i, tx, ty, level, view))
-        # 5. The reduced layers into the full one.
+        # 5. The reduced layers into the full one, in the full tiles they reach.
         if ti.static(self.reduces):
+            for t in range(self.tiles_x * self.tiles_y):
+                self.tile_joins[t] = self._reduced_reaches(t % self.tiles_x, t // self.tiles_x)
             for y, x in ti.ndrange(self.framebuffer.height, self.framebuffer.width):
-                self._join_reduced(y, x)
+                if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
+                    self._join_reduced(y, x)
+                else:
+                    self.over_depth[y, x] = 0.0
