@@ -5,7 +5,7 @@ import pytest
 
 import engine
 from engine import Burst, Camera, Emitter, ParticleKind, Point, Scene, Sprite
-from engine.render.geometry import EMPTY
+from engine.render.geometry import EMPTY, GeometryRenderer
 from engine.render.looks import Ball, Checker, Floor, Hidden, Light, Solid, Surface
 from engine.sim.springs import Pin, SpringNetwork
 
@@ -152,3 +152,64 @@ def test_floor_is_not_rasterised_and_each_pixel_is_the_ray_plane_closed_form():
     lo = np.minimum(*colors) * (factor * fade)[..., None] - 2e-5
     hi = np.maximum(*colors) * (factor * fade)[..., None] + 2e-5
     assert ((color >= lo) & (color <= hi)).all()
+
+
+def _sheet_scene(nodes, camera):
+    """A pinned flat n × n sheet, 2 m wide, facing the camera at z = 5, with a fine checker."""
+    sheet = engine.cloth_grid("sheet", origin=(-1.0, -1.0, 0.0), width_axis=(2.0, 0.0, 0.0),
+                              height_axis=(0.0, 2.0, 0.0), nx=nodes, ny=nodes, mass=1.0,
+                              structural=engine.SpringLayer(stiffness=10.0), pins=(Pin(tuple(range(nodes * nodes))),),
+                              look=Surface(Checker((RED, BLUE), (8, 8))), name="sheet")
+    return Scene(name="sheet", description="", kinds=(ParticleKind("sheet", look=Hidden()),), emitters=(),
+                 networks=(sheet,), capacity=nodes * nodes, gravity=(0.0, 0.0, 0.0), camera=camera,
+                 light=Light(direction=(0.0, 0.0, 1.0), ambient=1.0))
+
+
+def test_interior_pixels_are_shaded_once_and_edges_per_sample():
+    """A pixel that one smooth surface covers is shaded once; only the outline and the grid's corners supersample.
+
+    The sheet projects to a square of side w ≈ 44 px (2 m at 5 m, focal 32 / tan 30°),
+    whose w² ≈ 1900 pixels would each cost 4 shadings if shaded per sample. A pixel
+    may be supersampled only where the outline crosses it (at most 4 (w + 2) pixels:
+    two rows and columns of pixels touch each side) or where triangles meeting only
+    at a grid node share it (up to the 4 pixels around each of the n² nodes, and
+    those near the outline are already counted). Everything else must be shaded
+    exactly once, and no pixel more often than it has samples.
+    """
+    nodes = 5
+    camera = Camera(position=(0.0, 0.0, 5.0), look_at=(0.0, 0.0, 0.0), fov=60.0)
+    scene = _sheet_scene(nodes, camera)
+    world = engine.build(scene, SIZE, SIZE)
+    world.step()
+    world.render()
+    layer = world.framebuffer.geometry_color.to_numpy()
+    counting = GeometryRenderer(world.pool, scene.networks, world.network_stage.offsets, scene.light,
+                                world.framebuffer, count_shading=True)
+    counting.draw(camera.view(SIZE, SIZE))
+    shadings = counting.pixel_shadings.to_numpy()
+    assert (world.framebuffer.geometry_color.to_numpy() == layer).all(), "counting changed what is drawn"
+    side = 2.0 * (SIZE / 2 / np.tan(np.radians(30))) / 5.0
+    covered = (shadings > 0).sum()
+    assert abs(covered - side ** 2) < 4 * (side + 2)  # the square, to within its outline
+    supersampled = (shadings > 1).sum()
+    assert supersampled <= 4 * (side + 2) + 4 * nodes ** 2, supersampled
+    assert (shadings == 1).sum() >= covered - supersampled and shadings.max() <= 4
+
+
+def test_a_moved_view_leaves_no_stale_samples():
+    """The visibility buffer is never cleared by a pass of its own: shading resets what it reads.
+
+    After a frame from one camera, a frame from another must equal that second
+    camera's frame in a fresh world (a key left over would show the sheet where
+    it no longer is), and the buffer is empty between frames.
+    """
+    near = Camera(position=(0.0, 0.0, 5.0), look_at=(0.0, 0.0, 0.0), fov=60.0)
+    aside = Camera(position=(3.0, 1.0, 5.0), look_at=(0.5, 0.0, 0.0), fov=40.0)
+    world = engine.build(_sheet_scene(5, near), SIZE, SIZE)
+    world.step()
+    world.render()
+    moved = world.render(camera=aside)
+    assert (world.geometry.visibility.to_numpy() == np.uint64(EMPTY)).all()
+    fresh = engine.build(_sheet_scene(5, aside), SIZE, SIZE)
+    fresh.step()
+    assert (fresh.render() == moved).all()

@@ -13,10 +13,17 @@ anti-aliases every edge. Sprites are then depth-tested against the samples
 The floor is never rasterised. The shade pass meets each pixel's ray with
 the floor plane in closed form: a pixel none of whose samples holds a
 primitive is shaded once, with the floor pattern box-filtered over the
-pixel's footprint on the plane, and only a pixel that a primitive reaches is
-shaded per sample (the floor wherever it is nearer than the sample's
-primitive). A quiet frame thus writes one key per sample (empty) and shades
-one ray per pixel.
+pixel's footprint on the plane. A pixel that one smooth surface covers (every
+sample holds the same primitive, or triangles that share an edge, and the
+floor lies behind them all) is shaded once too, at its centre, the surface's
+pattern box-filtered over the pixel's footprint in uv. Only a pixel that an
+outline, a second surface or the floor crosses is shaded per sample, the
+pattern filtered over each sample's own footprint so that the two kinds of
+pixel match.
+
+Nothing clears the visibility buffer: it starts empty, and the shade pass,
+which reads every key, resets each one it finds set, so the next rasterise
+finds it empty again (a quiet frame writes no key at all).
 
 Triangles use perspective-correct interpolation (1/z and uv/z are linear in
 screen space). Tubes are capsules around each segment, with the depth of the
@@ -140,7 +147,7 @@ def _filtered_pattern_func(pattern):
         def measure(t: ti.f32, c: ti.template()) -> ti.f32:
             # How much of (-inf, t] [bands] shows colour c: band floor(t) % palette inside
             # [0, count), band 0 below and band count - 1 above (the clamp of _pattern_func).
-            inside = ti.math.clamp(t, 0.0, ti.f32(count))
+            inside = ti.math.clamp(t, 0.0, float(count))
             cycles = ti.floor(inside / palette)
             out = cycles + ti.math.clamp(inside - cycles * palette - c, 0.0, 1.0)
             if ti.static(c == 0):
@@ -184,10 +191,15 @@ class GeometryRenderer:
         supersample: samples per pixel side (:data:`SUPERSAMPLE`: 4 samples per pixel).
         depth_read: whether sprites depth-test against ``sample_depth``; without
             them the shade pass does not write it.
+        count_shading: keep ``pixel_shadings`` (height, width) int32: how many
+            times the last shade pass evaluated a primitive's surface in each
+            pixel (1 where it shaded the pixel once, one per sample where it
+            supersampled). For tests and profiling; off, nothing is compiled in.
     """
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
-                 balls=(), kinds=(), supersample: int = SUPERSAMPLE, depth_read: bool = True):
+                 balls=(), kinds=(), supersample: int = SUPERSAMPLE, depth_read: bool = True,
+                 count_shading: bool = False):
         self.pool = pool
         self.framebuffer = framebuffer
         self.ss = supersample
@@ -198,14 +210,14 @@ class GeometryRenderer:
         self.light_intensity = light.intensity
         self.ambient = light.ambient
         triangles, triangle_look, segments, segment_look = [], [], [], []
-        self.surface_patterns, self.tubes = [], []
+        self.surface_filtered, self.tubes = [], []
         uvs = np.zeros((max(int(offsets[-1]), 1), 2), np.float32)
         for network, offset in zip(networks, offsets):
             look = network.look
             if isinstance(look, Surface) and len(network.triangles):
                 triangles.append(network.triangles + offset)
-                triangle_look.append(np.full(len(network.triangles), len(self.surface_patterns)))
-                self.surface_patterns.append(_pattern_func(look.pattern))
+                triangle_look.append(np.full(len(network.triangles), len(self.surface_filtered)))
+                self.surface_filtered.append(_filtered_pattern_func(look.pattern))
                 uvs[offset:offset + network.node_count] = network.uvs
             elif isinstance(look, Tube) and len(network.segments):
                 segments.append(network.segments + offset)
@@ -236,9 +248,17 @@ class GeometryRenderer:
         self.node_uv = fields.vector(2, ti.f32, len(uvs))
         fields.fill(self.node_uv, uvs)
         fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample))
+        # Every key is empty between frames: the shade pass resets each key it reads, so
+        # no pass clears the buffer; a new buffer starts empty.
+        samples = (framebuffer.height * supersample, framebuffer.width * supersample)
+        fields.fill(self.visibility, np.full(samples, EMPTY, np.uint64))
+        self.counts_shading = count_shading
+        if count_shading:
+            self.pixel_shadings = fields.scalar(ti.i32, (framebuffer.height, framebuffer.width))
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
-        self.balls = [(b.center, b.radius, _pattern_func(b.pattern)) for b in balls]
+        # (centre, radius, pattern, solid): a solid ball is shaded once where it covers a whole pixel.
+        self.balls = [(b.center, b.radius, _pattern_func(b.pattern), isinstance(b.pattern, Solid)) for b in balls]
         self.has_balls = bool(self.balls)
         self.has_meshes = any(isinstance(k.look, Mesh) for k in kinds)
         self.meshes = None
@@ -270,7 +290,7 @@ class GeometryRenderer:
 
     def stage_names(self) -> list[str]:
         names = ["render: floor (ray-plane, shaded per pixel)"] if self.has_floor else []
-        names += [f"render: ball of radius {radius:g} m" for _c, radius, _p in self.balls]
+        names += [f"render: ball of radius {radius:g} m" for _c, radius, _p, _s in self.balls]
         if self.has_triangles:
             names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
         if self.has_segments:
@@ -319,15 +339,16 @@ class GeometryRenderer:
         for b, ball in ti.static(enumerate(self.balls)):
             self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
         # The floor is not drawn here: the shade pass meets each pixel's ray with its plane.
-        for y, x in self.visibility:
-            key = ti.u64(EMPTY)
-            for b, ball in ti.static(enumerate(self.balls)):
-                box = self.ball_box[b]
-                if box[0] <= x <= box[2] and box[1] <= y <= box[3]:
-                    t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
-                    if t > 0.0:
-                        key = ti.min(key, self._key(t, BALL_BASE - b))
-            self.visibility[y, x] = key
+        # Nor is the buffer cleared: the last shade pass left every key empty. Each
+        # ball fills only its own rectangle; one loop per ball, so a plain min is race-free.
+        for b, ball in ti.static(enumerate(self.balls)):
+            box = self.ball_box[b]
+            x0, y0 = ti.max(box[0], 0), ti.max(box[1], 0)
+            x1, y1 = ti.min(box[2], self.width - 1), ti.min(box[3], self.height - 1)
+            for y, x in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
+                t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
+                if t > 0.0:
+                    self.visibility[y, x] = ti.min(self.visibility[y, x], self._key(t, BALL_BASE - b))
         if ti.static(self.has_triangles):
             for k in range(self.triangle_count):
                 nodes = self.triangle_nodes[k]
@@ -474,7 +495,14 @@ class GeometryRenderer:
         return albedo * (self.ambient + (1.0 - self.ambient) * diffuse)
 
     @ti.func
-    def _shade_triangle(self, k: ti.i32, q: vec2, view: ti.template()) -> vec3:
+    def _shade_triangle(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+        """Triangle k lit at sample-grid point ``q``, its pattern box-filtered over ``footprint`` samples a side.
+
+        Perspective-correct: with w_i = b_i / z_i (b the screen barycentrics,
+        affine in q), uv = Σ w_i uv_i / Σ w_i, so d uv = Σ d w_i (uv_i - uv) / Σ w_i
+        (the quotient rule); the box is the bounding box of the footprint that
+        this linearisation maps a ``footprint``-sided square to, as for the floor.
+        """
         p = self.pool
         nodes = self.triangle_nodes[k]
         w0, w1, w2 = p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]]
@@ -483,16 +511,26 @@ class GeometryRenderer:
         s2, z2 = project(view, self.raster, w2)
         b, _ok = self._barycentric(s0, s1, s2, q)
         weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
-        uv = (self.node_uv[nodes[0]] * weights[0] + self.node_uv[nodes[1]] * weights[1]
-              + self.node_uv[nodes[2]] * weights[2]) / weights.sum()
+        total = weights.sum()
+        uv0, uv1, uv2 = self.node_uv[nodes[0]], self.node_uv[nodes[1]], self.node_uv[nodes[2]]
+        uv = (uv0 * weights[0] + uv1 * weights[1] + uv2 * weights[2]) / total
         n = (self.node_normal[nodes[0]] * weights[0] + self.node_normal[nodes[1]] * weights[1]
              + self.node_normal[nodes[2]] * weights[2]).normalized(1e-20)
         if (w1 - w0).cross(w2 - w0).dot(view.eye - w0) * n.dot((w1 - w0).cross(w2 - w0)) < 0.0:
             n = -n  # two-sided: light the side facing the camera
+        # The screen gradients of b, from the edge functions of _barycentric.
+        area = self._edge(s0, s1, s2)
+        inverse_area = 1.0 / area if ti.abs(area) > 1e-12 else 0.0
+        inverse_z = vec3(1.0 / z0, 1.0 / z1, 1.0 / z2)
+        dw_dx = vec3(s1.y - s2.y, s2.y - s0.y, s0.y - s1.y) * (inverse_area * inverse_z)
+        dw_dy = vec3(s2.x - s1.x, s0.x - s2.x, s1.x - s0.x) * (inverse_area * inverse_z)
+        duv_dx = ((uv0 - uv) * dw_dx[0] + (uv1 - uv) * dw_dx[1] + (uv2 - uv) * dw_dx[2]) / total
+        duv_dy = ((uv0 - uv) * dw_dy[0] + (uv1 - uv) * dw_dy[1] + (uv2 - uv) * dw_dy[2]) / total
+        half = (0.5 * footprint) * (ti.abs(duv_dx) + ti.abs(duv_dy))
         albedo = vec3(0.0)
-        for look, pattern in ti.static(enumerate(self.surface_patterns)):
+        for look, filtered in ti.static(enumerate(self.surface_filtered)):
             if self.triangle_look[k] == look:
-                albedo = pattern(uv)
+                albedo = filtered(uv - half, uv + half)
         return self._lit(albedo, n)
 
     @ti.func
@@ -617,9 +655,11 @@ class GeometryRenderer:
         plane here. A pixel none of whose samples hold a primitive (most of a
         quiet frame) sees only floor or background and is shaded once, at its
         centre, with the pattern box-filtered over its footprint (ball shadows,
-        which have hard edges, are still looked up at every sample). Only a pixel
-        that a primitive reaches is shaded per sample, the floor at a sample where
-        it is nearer than the sample's primitive or where there is none.
+        which have hard edges, are still looked up at every sample). A pixel that
+        one smooth surface covers whole is shaded once as well (see
+        :meth:`_shades_once` and :meth:`_joined`). Only the rest is shaded per
+        sample, the floor at a sample where it is nearer than the sample's
+        primitive or where there is none. Each key read is reset to empty.
         """
         fb = self.framebuffer
         s = ti.static(self.ss)
@@ -627,12 +667,18 @@ class GeometryRenderer:
             # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
             origin, step_x, step_y = self._pixel_steps(view)
             ray = sample_ray(view, self.pixel_raster, y, x)
+            keys = ti.Vector([ti.u64(EMPTY)] * (s * s), dt=ti.u64)
             empty = True
             for sy, sx in ti.static(ti.ndrange(s, s)):
-                if self.visibility[y * s + sy, x * s + sx] != ti.u64(EMPTY):
+                key = self.visibility[y * s + sy, x * s + sx]
+                keys[sy * s + sx] = key
+                if key != ti.u64(EMPTY):
                     empty = False
+                    # Reset for the next rasterise: no pass clears the buffer.
+                    self.visibility[y * s + sy, x * s + sx] = ti.u64(EMPTY)
             color = vec3(0.0)
             coverage = 0.0
+            shadings = 0
             if empty:
                 t = -1.0
                 if ti.static(self.has_floor):
@@ -659,51 +705,157 @@ class GeometryRenderer:
                                 depth = self._floor_distance(cell, origin)
                         self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
             else:
-                covered = 0.0
-                for sy, sx in ti.static(ti.ndrange(s, s)):
-                    py, px = y * s + sy, x * s + sx
-                    key = self.visibility[py, px]
-                    depth = 3.0e38
-                    primitive = -1
-                    if key != ti.u64(EMPTY):
-                        depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
-                        primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
-                    if ti.static(self.has_floor):
-                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                        t = self._floor_distance(cell, origin)
-                        if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
-                            ground = origin + cell * t
-                            fade = self._floor_fade(ground, origin)
-                            if fade > 0.0:
-                                albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
-                                color += albedo * (self._floor_light(ground, origin) * fade)
-                                covered += fade
-                            depth, primitive = t, -1
-                    if primitive >= 0:
-                        q = vec2(px + 0.5, py + 0.5)
-                        covered += 1.0
-                        for b, ball in ti.static(enumerate(self.balls)):
+                primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
+                once = self._shades_once(primitive)
+                for i in ti.static(range(1, s * s)):
+                    other = ti.cast(keys[i] & ti.u64(0xFFFFFFFF), ti.i32)
+                    if other != primitive and not self._joined(primitive, other):
+                        once = False
+                if ti.static(self.has_floor):
+                    if once:  # the floor must lie behind every sample
+                        for sy, sx in ti.static(ti.ndrange(s, s)):
+                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                            t = self._floor_distance(cell, origin)
+                            if 0.0 < t < self._key_depth(keys[sy * s + sx]):  # as the per-sample test below
+                                once = False
+                if once:
+                    # One surface covers every sample: shade it once at the pixel's centre, its
+                    # pattern filtered over the whole pixel (through the first sample's triangle,
+                    # extended past its edge where the centre lies in a neighbour: uv and the
+                    # normal are continuous across the edge they share).
+                    color = self._shade_primitive(primitive, vec2((x + 0.5) * s, (y + 0.5) * s), view, s)
+                    for b, ball in ti.static(enumerate(self.balls)):
+                        if ti.static(ball[3]):
                             if primitive == BALL_BASE - b:
-                                surface = origin + sample_ray(view, self.raster, py, px) * depth
-                                n = (surface - vec3(ball[0])) / ball[1]
-                                uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi),
-                                          ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
-                                color += self._lit(ball[2](uv), n)
-                        if ti.static(self.has_triangles):
-                            if primitive < self.triangle_count:
-                                color += self._shade_triangle(primitive, q, view)
-                        if ti.static(self.has_segments):
-                            if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
-                                color += self._shade_segment(primitive - self.triangle_count, q, view)
-                        if ti.static(self.has_meshes):
-                            if self.meshes.first <= primitive < self.meshes.end:
-                                color += self._shade_mesh(primitive, q, view)
+                                color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball))
+                    coverage = 1.0
+                    shadings = 1
                     if ti.static(self.depth_read):
-                        self.sample_depth[py, px] = depth
-                color /= s * s
-                coverage = covered / (s * s)
+                        for sy, sx in ti.static(ti.ndrange(s, s)):
+                            self.sample_depth[y * s + sy, x * s + sx] = self._key_depth(keys[sy * s + sx])
+                else:
+                    covered = 0.0
+                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                        py, px = y * s + sy, x * s + sx
+                        key = keys[sy * s + sx]
+                        depth = 3.0e38
+                        primitive = -1
+                        if key != ti.u64(EMPTY):
+                            depth = self._key_depth(key)
+                            primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+                        if ti.static(self.has_floor):
+                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                            t = self._floor_distance(cell, origin)
+                            if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
+                                ground = origin + cell * t
+                                fade = self._floor_fade(ground, origin)
+                                if fade > 0.0:
+                                    albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
+                                    color += albedo * (self._floor_light(ground, origin) * fade)
+                                    covered += fade
+                                depth, primitive = t, -1
+                        if primitive >= 0:
+                            q = vec2(px + 0.5, py + 0.5)
+                            covered += 1.0
+                            shadings += 1
+                            for b, ball in ti.static(enumerate(self.balls)):
+                                if primitive == BALL_BASE - b:
+                                    color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
+                                                              * depth)
+                            color += self._shade_primitive(primitive, q, view, 1)
+                        if ti.static(self.depth_read):
+                            self.sample_depth[py, px] = depth
+                    color /= s * s
+                    coverage = covered / (s * s)
             fb.geometry_color[y, x] = color
             fb.geometry_coverage[y, x] = coverage
+            if ti.static(self.counts_shading):
+                self.pixel_shadings[y, x] = shadings
+
+    @ti.func
+    def _key_depth(self, key: ti.u64) -> ti.f32:
+        """The view depth [m] a visibility key holds (3.4e38 for an empty one, whose bits are a NaN's)."""
+        depth = 3.0e38
+        if key != ti.u64(EMPTY):
+            depth = ti.bit_cast(ti.cast(key >> ti.u64(32), ti.u32), ti.f32)
+        return depth
+
+    @ti.func
+    def _shades_once(self, primitive: ti.i32) -> bool:
+        """Whether a pixel all of whose samples hold ``primitive`` may be shaded once, at its centre.
+
+        Triangles (their pattern box-filtered over the pixel), tubes and plain
+        mesh facets vary smoothly across a pixel; patterned balls and mesh
+        facets point-sample their pattern, so they keep one shading per sample;
+        a solid ball is shaded once too.
+        """
+        out = False
+        for b, ball in ti.static(enumerate(self.balls)):
+            if ti.static(ball[3]):  # a solid colour: only the light varies, smoothly
+                if primitive == BALL_BASE - b:
+                    out = True
+        if ti.static(self.has_triangles):
+            if 0 <= primitive < self.triangle_count:
+                out = True
+        if ti.static(self.has_segments):
+            if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
+                out = True
+        if ti.static(self.has_meshes):
+            if self.meshes.first <= primitive < self.meshes.end:
+                out = True
+                if ti.static(self.meshes.has_patterns):
+                    if self.meshes.patterned((primitive - self.meshes.first) // self.meshes.per_slot):
+                        out = False
+        return out
+
+    @ti.func
+    def _shade_ball(self, ball: ti.template(), surface: vec3) -> vec3:
+        """Ball ``ball`` (centre, radius, pattern, solid) lit at the point ``surface`` [m] of its sphere."""
+        n = (surface - vec3(ball[0])) / ball[1]
+        uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi), ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
+        return self._lit(ball[2](uv), n)
+
+    @ti.func
+    def _ray_ball(self, ray: vec3, eye: vec3, ball: ti.template()) -> ti.f32:
+        """View depth where ``ray`` first meets ball ``ball``'s sphere, its closest approach if it misses."""
+        offset = eye - vec3(ball[0])
+        a, b, c = ray.dot(ray), ray.dot(offset), offset.dot(offset) - ball[1] * ball[1]
+        return (-b - ti.sqrt(ti.max(b * b - a * c, 0.0))) / a
+
+    @ti.func
+    def _joined(self, a: ti.i32, b: ti.i32) -> bool:
+        """Whether primitives ``a`` and ``b`` are triangles that share an edge (two nodes).
+
+        Two such triangles are one smooth piece of their surface, with the same
+        uv and normal along the edge, so a pixel that only they cover has no edge
+        of the surface in it: the pixel is shaded once. Triangles that touch only
+        at a corner, or lie on layers of a fold, are kept apart: supersampled.
+        """
+        out = False
+        if ti.static(self.has_triangles):
+            if 0 <= a < self.triangle_count and 0 <= b < self.triangle_count:
+                na, nb = self.triangle_nodes[a], self.triangle_nodes[b]
+                shared = 0
+                for i, j in ti.static(ti.ndrange(3, 3)):
+                    if na[i] == nb[j]:
+                        shared += 1
+                out = shared >= 2
+        return out
+
+    @ti.func
+    def _shade_primitive(self, primitive: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+        """A triangle, tube or mesh facet lit at sample-grid point ``q`` (black for anything else)."""
+        color = vec3(0.0)
+        if ti.static(self.has_triangles):
+            if 0 <= primitive < self.triangle_count:
+                color = self._shade_triangle(primitive, q, view, footprint)
+        if ti.static(self.has_segments):
+            if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
+                color = self._shade_segment(primitive - self.triangle_count, q, view)
+        if ti.static(self.has_meshes):
+            if self.meshes.first <= primitive < self.meshes.end:
+                color = self._shade_mesh(primitive, q, view)
+        return color
 
     @ti.func
     def visible_fraction(self, y: ti.i32, x: ti.i32, depth: ti.f32) -> ti.f32:
