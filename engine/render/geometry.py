@@ -621,6 +621,37 @@ class GeometryRenderer:
         return factor
 
     @ti.func
+    def _footprint_reach(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3) -> ti.f32:
+        """A bound [m] on how far a pixel's samples' ground points lie from its centre's (see :meth:`_floor_albedo`).
+
+        The samples sit a quarter pixel off the centre along each axis, so the
+        linearised offset is at most (|along_x| + |along_y|) / 4; twice that
+        leaves room for the curvature of the ray-plane map across the pixel.
+        """
+        inverse_y = 1.0 / ray.y
+        along_x = t * (step_x - ray * (step_x.y * inverse_y))
+        along_y = t * (step_y - ray * (step_y.y * inverse_y))
+        return 0.5 * (along_x.norm() + along_y.norm())
+
+    @ti.func
+    def _near_shadow_edge(self, ground: vec3, reach: ti.f32) -> bool:
+        """Whether a ball's shadow edge may pass within ``reach`` [m] of the floor point ``ground``.
+
+        Both tests of :meth:`_floor_light`, the distance from the ball's axis
+        along the light and the distance along it, change by at most the
+        distance the point moves (projections are 1-Lipschitz): farther than
+        ``reach`` from both thresholds, every sample agrees with the centre.
+        """
+        near = False
+        light = vec3(self.light_direction)
+        for b, ball in ti.static(enumerate(self.balls)):
+            to_centre = vec3(ball[0]) - ground
+            along = to_centre.dot(light)
+            if ti.abs(along) <= reach or ti.abs((to_centre - along * light).norm() - ball[1]) <= reach:
+                near = True
+        return near
+
+    @ti.func
     def _floor_fade(self, ground: vec3, eye: vec3) -> ti.f32:
         """The floor's share left at ``ground`` after fading into the background with distance.
 
@@ -687,13 +718,17 @@ class GeometryRenderer:
                         fade = self._floor_fade(origin + ray * t, origin)
                         if fade > 0.0:
                             light = 0.0
+                            ground = origin + ray * t
                             if ti.static(self.has_balls):
-                                for sy, sx in ti.static(ti.ndrange(s, s)):
-                                    cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                    light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
-                                                               origin) / (s * s)
+                                if self._near_shadow_edge(ground, self._footprint_reach(ray, t, step_x, step_y)):
+                                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                        light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
+                                                                   origin) / (s * s)
+                                else:  # every sample on the same side of every shadow's edge
+                                    light = self._floor_light(ground, origin)
                             else:
-                                light = self._floor_light(origin + ray * t, origin)
+                                light = self._floor_light(ground, origin)
                             color = self._floor_albedo(ray, t, step_x, step_y, origin) * (light * fade)
                             coverage = fade
                 if ti.static(self.depth_read):
