@@ -99,20 +99,21 @@ def _pattern_func(pattern):
 
 
 @ti.func
-def _square_wave_mean(a: ti.f32, b: ti.f32) -> ti.f32:
-    """Mean over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
+def _square_wave_integral(a: ti.f32, b: ti.f32):
+    """(integral, length) over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
 
     Its antiderivative is the triangle wave S(x) = 1 - |2 fract(x / 2) - 1|, so
-    the mean is (S(b) - S(a)) / (b - a) (the box-filtered checker of Quilez,
-    "Filtering the checkerboard pattern", iquilezles.org, 2010). The interval
-    is widened to at least a thousandth of a square, symmetrically: float32's
-    fract would leave too few bits in a narrower difference, and a box that
-    narrow is a point sample to within a thousandth of the contrast.
+    the integral is S(b) - S(a) and the mean is their ratio (the box-filtered
+    checker of Quilez, "Filtering the checkerboard pattern", iquilezles.org,
+    2010). The interval is widened to at least a thousandth of a square,
+    symmetrically: float32's fract would leave too few bits in a narrower
+    difference, and a box that narrow is a point sample to within a
+    thousandth of the contrast. The caller divides, once for both axes.
     """
     centre, half = 0.5 * (a + b), ti.max(0.5 * (b - a), 0.5e-3)
     s_a = ti.abs(2.0 * ti.math.fract(0.5 * (centre - half)) - 1.0)
     s_b = ti.abs(2.0 * ti.math.fract(0.5 * (centre + half)) - 1.0)
-    return (s_a - s_b) / (2.0 * half)
+    return s_a - s_b, 2.0 * half
 
 
 def _filtered_pattern_func(pattern):
@@ -135,7 +136,9 @@ def _filtered_pattern_func(pattern):
         def filtered(lo: vec2, hi: vec2) -> vec3:
             # The checker is the product of a square wave in u and one in v; a box
             # filter is separable, so its mean is the product of the two means.
-            even = _square_wave_mean(lo.x * nu, hi.x * nu) * _square_wave_mean(lo.y * nv, hi.y * nv)
+            along_u, length_u = _square_wave_integral(lo.x * nu, hi.x * nu)
+            along_v, length_v = _square_wave_integral(lo.y * nv, hi.y * nv)
+            even = (along_u * along_v) / (length_u * length_v)
             return vec3(a) * (0.5 + 0.5 * even) + vec3(b) * (0.5 - 0.5 * even)
     else:
         assert isinstance(pattern, Stripes)
@@ -166,8 +169,9 @@ def _filtered_pattern_func(pattern):
                     if band == c:
                         out = vec3(colors[c])
             else:
+                inverse_length = 1.0 / (t1 - t0)
                 for c in ti.static(range(palette)):
-                    out += vec3(colors[c]) * ((measure(t1, c) - measure(t0, c)) / (t1 - t0))
+                    out += vec3(colors[c]) * ((measure(t1, c) - measure(t0, c)) * inverse_length)
             return out
     return filtered
 
@@ -693,119 +697,125 @@ class GeometryRenderer:
         primitive or where there is none. Each key read is reset to empty.
         """
         fb = self.framebuffer
-        s = ti.static(self.ss)
         for y, x in fb.geometry_color:
-            # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
-            origin, step_x, step_y = self._pixel_steps(view)
-            ray = sample_ray(view, self.pixel_raster, y, x)
-            keys = ti.Vector([ti.u64(EMPTY)] * (s * s), dt=ti.u64)
-            empty = True
-            for sy, sx in ti.static(ti.ndrange(s, s)):
-                key = self.visibility[y * s + sy, x * s + sx]
-                keys[sy * s + sx] = key
-                if key != ti.u64(EMPTY):
-                    empty = False
-                    # Reset for the next rasterise: no pass clears the buffer.
-                    self.visibility[y * s + sy, x * s + sx] = ti.u64(EMPTY)
-            color = vec3(0.0)
-            coverage = 0.0
-            shadings = 0
-            if empty:
-                t = -1.0
-                if ti.static(self.has_floor):
-                    t = self._floor_distance(ray, origin)
-                    if t > 0.0:
-                        fade = self._floor_fade(origin + ray * t, origin)
-                        if fade > 0.0:
-                            light = 0.0
-                            ground = origin + ray * t
-                            if ti.static(self.has_balls):
-                                if self._near_shadow_edge(ground, self._footprint_reach(ray, t, step_x, step_y)):
-                                    for sy, sx in ti.static(ti.ndrange(s, s)):
-                                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                        light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
-                                                                   origin) / (s * s)
-                                else:  # every sample on the same side of every shadow's edge
-                                    light = self._floor_light(ground, origin)
-                            else:
+            self._shade_pixel(y, x, view)
+
+    @ti.func
+    def _shade_pixel(self, y: ti.i32, x: ti.i32, view: ti.template()):
+        """Shade output pixel (y, x) from its samples and the floor (see :meth:`shade`)."""
+        fb = self.framebuffer
+        s = ti.static(self.ss)
+        # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
+        origin, step_x, step_y = self._pixel_steps(view)
+        ray = sample_ray(view, self.pixel_raster, y, x)
+        keys = ti.Vector([ti.u64(EMPTY)] * (s * s), dt=ti.u64)
+        empty = True
+        for sy, sx in ti.static(ti.ndrange(s, s)):
+            key = self.visibility[y * s + sy, x * s + sx]
+            keys[sy * s + sx] = key
+            if key != ti.u64(EMPTY):
+                empty = False
+                # Reset for the next rasterise: no pass clears the buffer.
+                self.visibility[y * s + sy, x * s + sx] = ti.u64(EMPTY)
+        color = vec3(0.0)
+        coverage = 0.0
+        shadings = 0
+        if empty:
+            t = -1.0
+            if ti.static(self.has_floor):
+                t = self._floor_distance(ray, origin)
+                if t > 0.0:
+                    fade = self._floor_fade(origin + ray * t, origin)
+                    if fade > 0.0:
+                        light = 0.0
+                        ground = origin + ray * t
+                        if ti.static(self.has_balls):
+                            if self._near_shadow_edge(ground, self._footprint_reach(ray, t, step_x, step_y)):
+                                for sy, sx in ti.static(ti.ndrange(s, s)):
+                                    cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                    light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
+                                                               origin) / (s * s)
+                            else:  # every sample on the same side of every shadow's edge
                                 light = self._floor_light(ground, origin)
-                            color = self._floor_albedo(ray, t, step_x, step_y, origin) * (light * fade)
-                            coverage = fade
+                        else:
+                            light = self._floor_light(ground, origin)
+                        color = self._floor_albedo(ray, t, step_x, step_y, origin) * (light * fade)
+                        coverage = fade
+            if ti.static(self.depth_read):
+                for sy, sx in ti.static(ti.ndrange(s, s)):
+                    depth = 3.0e38
+                    if ti.static(self.has_floor):
+                        if t > 0.0:
+                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                            depth = self._floor_distance(cell, origin)
+                    self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
+        else:
+            primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
+            once = self._shades_once(primitive)
+            for i in ti.static(range(1, s * s)):
+                other = ti.cast(keys[i] & ti.u64(0xFFFFFFFF), ti.i32)
+                if other != primitive and not self._joined(primitive, other):
+                    once = False
+            if ti.static(self.has_floor):
+                if once:  # the floor must lie behind every sample
+                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                        t = self._floor_distance(cell, origin)
+                        if 0.0 < t < self._key_depth(keys[sy * s + sx]):  # as the per-sample test below
+                            once = False
+            if once:
+                # One surface covers every sample: shade it once at the pixel's centre, its
+                # pattern filtered over the whole pixel (through the first sample's triangle,
+                # extended past its edge where the centre lies in a neighbour: uv and the
+                # normal are continuous across the edge they share).
+                color = self._shade_primitive(primitive, vec2((x + 0.5) * s, (y + 0.5) * s), view, s)
+                for b, ball in ti.static(enumerate(self.balls)):
+                    if ti.static(ball[3]):
+                        if primitive == BALL_BASE - b:
+                            color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball))
+                coverage = 1.0
+                shadings = 1
                 if ti.static(self.depth_read):
                     for sy, sx in ti.static(ti.ndrange(s, s)):
-                        depth = 3.0e38
-                        if ti.static(self.has_floor):
-                            if t > 0.0:
-                                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                depth = self._floor_distance(cell, origin)
-                        self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
+                        self.sample_depth[y * s + sy, x * s + sx] = self._key_depth(keys[sy * s + sx])
             else:
-                primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
-                once = self._shades_once(primitive)
-                for i in ti.static(range(1, s * s)):
-                    other = ti.cast(keys[i] & ti.u64(0xFFFFFFFF), ti.i32)
-                    if other != primitive and not self._joined(primitive, other):
-                        once = False
-                if ti.static(self.has_floor):
-                    if once:  # the floor must lie behind every sample
-                        for sy, sx in ti.static(ti.ndrange(s, s)):
-                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                            t = self._floor_distance(cell, origin)
-                            if 0.0 < t < self._key_depth(keys[sy * s + sx]):  # as the per-sample test below
-                                once = False
-                if once:
-                    # One surface covers every sample: shade it once at the pixel's centre, its
-                    # pattern filtered over the whole pixel (through the first sample's triangle,
-                    # extended past its edge where the centre lies in a neighbour: uv and the
-                    # normal are continuous across the edge they share).
-                    color = self._shade_primitive(primitive, vec2((x + 0.5) * s, (y + 0.5) * s), view, s)
-                    for b, ball in ti.static(enumerate(self.balls)):
-                        if ti.static(ball[3]):
+                covered = 0.0
+                for sy, sx in ti.static(ti.ndrange(s, s)):
+                    py, px = y * s + sy, x * s + sx
+                    key = keys[sy * s + sx]
+                    depth = 3.0e38
+                    primitive = -1
+                    if key != ti.u64(EMPTY):
+                        depth = self._key_depth(key)
+                        primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+                    if ti.static(self.has_floor):
+                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                        t = self._floor_distance(cell, origin)
+                        if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
+                            ground = origin + cell * t
+                            fade = self._floor_fade(ground, origin)
+                            if fade > 0.0:
+                                albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
+                                color += albedo * (self._floor_light(ground, origin) * fade)
+                                covered += fade
+                            depth, primitive = t, -1
+                    if primitive >= 0:
+                        q = vec2(px + 0.5, py + 0.5)
+                        covered += 1.0
+                        shadings += 1
+                        for b, ball in ti.static(enumerate(self.balls)):
                             if primitive == BALL_BASE - b:
-                                color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball))
-                    coverage = 1.0
-                    shadings = 1
+                                color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
+                                                          * depth)
+                        color += self._shade_primitive(primitive, q, view, 1)
                     if ti.static(self.depth_read):
-                        for sy, sx in ti.static(ti.ndrange(s, s)):
-                            self.sample_depth[y * s + sy, x * s + sx] = self._key_depth(keys[sy * s + sx])
-                else:
-                    covered = 0.0
-                    for sy, sx in ti.static(ti.ndrange(s, s)):
-                        py, px = y * s + sy, x * s + sx
-                        key = keys[sy * s + sx]
-                        depth = 3.0e38
-                        primitive = -1
-                        if key != ti.u64(EMPTY):
-                            depth = self._key_depth(key)
-                            primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
-                        if ti.static(self.has_floor):
-                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                            t = self._floor_distance(cell, origin)
-                            if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
-                                ground = origin + cell * t
-                                fade = self._floor_fade(ground, origin)
-                                if fade > 0.0:
-                                    albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
-                                    color += albedo * (self._floor_light(ground, origin) * fade)
-                                    covered += fade
-                                depth, primitive = t, -1
-                        if primitive >= 0:
-                            q = vec2(px + 0.5, py + 0.5)
-                            covered += 1.0
-                            shadings += 1
-                            for b, ball in ti.static(enumerate(self.balls)):
-                                if primitive == BALL_BASE - b:
-                                    color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
-                                                              * depth)
-                            color += self._shade_primitive(primitive, q, view, 1)
-                        if ti.static(self.depth_read):
-                            self.sample_depth[py, px] = depth
-                    color /= s * s
-                    coverage = covered / (s * s)
-            fb.geometry_color[y, x] = color
-            fb.geometry_coverage[y, x] = coverage
-            if ti.static(self.counts_shading):
-                self.pixel_shadings[y, x] = shadings
+                        self.sample_depth[py, px] = depth
+                color /= s * s
+                coverage = covered / (s * s)
+        fb.geometry_color[y, x] = color
+        fb.geometry_coverage[y, x] = coverage
+        if ti.static(self.counts_shading):
+            self.pixel_shadings[y, x] = shadings
 
     @ti.func
     def _key_depth(self, key: ti.u64) -> ti.f32:
