@@ -39,7 +39,7 @@ import taichi as ti
 
 from engine.render.framebuffer import Framebuffer
 from engine.render.instances import MeshInstances, check_ids, triangles_per_slot
-from engine.render.looks import Checker, Mesh, Solid, Stripes, Surface, Tube
+from engine.render.looks import Mesh, Surface, Tube
 from engine.render.view import NEAR, Raster, View, project, sample_ray
 from engine.sim import fields
 from engine.sim.pool import ParticlePool, SlotState
@@ -65,115 +65,6 @@ def check_scene(scene) -> None:
     triangles = sum(len(n.triangles) for n in scene.networks if isinstance(n.look, Surface))
     segments = sum(len(n.segments) for n in scene.networks if isinstance(n.look, Tube))
     check_ids(scene.capacity, triangles_per_slot(scene.kinds), BALL_BASE - len(scene.props) - triangles - segments)
-
-
-def _pattern_func(pattern):
-    """``color(uv) -> vec3`` for a surface pattern."""
-    if isinstance(pattern, Solid):
-        color = pattern.color
-
-        @ti.func
-        def shade(uv: vec2) -> vec3:
-            return vec3(color)
-    elif isinstance(pattern, Checker):
-        (a, b), (nu, nv) = pattern.colors, pattern.squares
-
-        @ti.func
-        def shade(uv: vec2) -> vec3:
-            parity = (ti.i32(ti.floor(uv.x * nu)) + ti.i32(ti.floor(uv.y * nv))) % 2
-            return vec3(a) if parity == 0 else vec3(b)
-    else:
-        assert isinstance(pattern, Stripes)
-        colors, count, axis = pattern.colors, pattern.count, 0 if pattern.along == "u" else 1
-        palette = len(colors)
-
-        @ti.func
-        def shade(uv: vec2) -> vec3:
-            band = ti.min(ti.max(ti.i32(ti.floor(uv[axis] * count)), 0), count - 1) % palette
-            out = vec3(colors[0])
-            for c in ti.static(range(palette)):
-                if band == c:
-                    out = vec3(colors[c])
-            return out
-    return shade
-
-
-@ti.func
-def _square_wave_integral(a: ti.f32, b: ti.f32):
-    """(integral, length) over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
-
-    Its antiderivative is the triangle wave S(x) = 1 - |2 fract(x / 2) - 1|, so
-    the integral is S(b) - S(a) and the mean is their ratio (the box-filtered
-    checker of Quilez, "Filtering the checkerboard pattern", iquilezles.org,
-    2010). The interval is widened to at least a thousandth of a square,
-    symmetrically: float32's fract would leave too few bits in a narrower
-    difference, and a box that narrow is a point sample to within a
-    thousandth of the contrast. The caller divides, once for both axes.
-    """
-    centre, half = 0.5 * (a + b), ti.max(0.5 * (b - a), 0.5e-3)
-    s_a = ti.abs(2.0 * ti.math.fract(0.5 * (centre - half)) - 1.0)
-    s_b = ti.abs(2.0 * ti.math.fract(0.5 * (centre + half)) - 1.0)
-    return s_a - s_b, 2.0 * half
-
-
-def _filtered_pattern_func(pattern):
-    """``color(lo, hi) -> vec3``: a surface pattern's mean over the uv box [lo, hi] (a box filter).
-
-    The floor's pixels are shaded once each (:meth:`GeometryRenderer.shade`):
-    the box is the bounding box of the pixel's footprint on the floor, so
-    squares and stripes smaller than a pixel average out instead of aliasing.
-    """
-    if isinstance(pattern, Solid):
-        color = pattern.color
-
-        @ti.func
-        def filtered(lo: vec2, hi: vec2) -> vec3:
-            return vec3(color)
-    elif isinstance(pattern, Checker):
-        (a, b), (nu, nv) = pattern.colors, pattern.squares
-
-        @ti.func
-        def filtered(lo: vec2, hi: vec2) -> vec3:
-            # The checker is the product of a square wave in u and one in v; a box
-            # filter is separable, so its mean is the product of the two means.
-            along_u, length_u = _square_wave_integral(lo.x * nu, hi.x * nu)
-            along_v, length_v = _square_wave_integral(lo.y * nv, hi.y * nv)
-            even = (along_u * along_v) / (length_u * length_v)
-            return vec3(a) * (0.5 + 0.5 * even) + vec3(b) * (0.5 - 0.5 * even)
-    else:
-        assert isinstance(pattern, Stripes)
-        colors, count, axis = pattern.colors, pattern.count, 0 if pattern.along == "u" else 1
-        palette = len(colors)
-        last = (count - 1) % palette
-
-        @ti.func
-        def measure(t: ti.f32, c: ti.template()) -> ti.f32:
-            # How much of (-inf, t] [bands] shows colour c: band floor(t) % palette inside
-            # [0, count), band 0 below and band count - 1 above (the clamp of _pattern_func).
-            inside = ti.math.clamp(t, 0.0, float(count))
-            cycles = ti.floor(inside / palette)
-            out = cycles + ti.math.clamp(inside - cycles * palette - c, 0.0, 1.0)
-            if ti.static(c == 0):
-                out += ti.min(t, 0.0)
-            if ti.static(c == last):
-                out += ti.max(t - count, 0.0)
-            return out
-
-        @ti.func
-        def filtered(lo: vec2, hi: vec2) -> vec3:
-            t0, t1 = lo[axis] * count, hi[axis] * count
-            out = vec3(0.0)
-            if t1 - t0 < 1.0e-3:
-                band = ti.min(ti.max(ti.i32(ti.floor(0.5 * (t0 + t1))), 0), count - 1) % palette
-                for c in ti.static(range(palette)):
-                    if band == c:
-                        out = vec3(colors[c])
-            else:
-                inverse_length = 1.0 / (t1 - t0)
-                for c in ti.static(range(palette)):
-                    out += vec3(colors[c]) * ((measure(t1, c) - measure(t0, c)) * inverse_length)
-            return out
-    return filtered
 
 
 #: The floor's distance fade exp(-u) is tabulated over u in [0, FADE_RANGE] at FADE_SIZE steps.
@@ -221,7 +112,7 @@ class GeometryRenderer:
             if isinstance(look, Surface) and len(network.triangles):
                 triangles.append(network.triangles + offset)
                 triangle_look.append(np.full(len(network.triangles), len(self.surface_filtered)))
-                self.surface_filtered.append(_filtered_pattern_func(look.pattern))
+                self.surface_filtered.append(look.pattern.filtered_func())
                 uvs[offset:offset + network.node_count] = network.uvs
             elif isinstance(look, Tube) and len(network.segments):
                 segments.append(network.segments + offset)
@@ -262,18 +153,18 @@ class GeometryRenderer:
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
         # (centre, radius, pattern, solid): a solid ball is shaded once where it covers a whole pixel.
-        self.balls = [(b.center, b.radius, _pattern_func(b.pattern), isinstance(b.pattern, Solid)) for b in balls]
+        self.balls = [(b.center, b.radius, b.pattern.color_func(), b.pattern.uniform) for b in balls]
         self.has_balls = bool(self.balls)
         self.has_meshes = any(isinstance(k.look, Mesh) for k in kinds)
         self.meshes = None
         if self.has_meshes:
             self.meshes = MeshInstances(pool, kinds, self.triangle_count + self.segment_count,
-                                        BALL_BASE - len(self.balls), _pattern_func)
+                                        BALL_BASE - len(self.balls))
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
         if floor is not None:
             self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
-            self.floor_pattern = _filtered_pattern_func(floor.pattern)
+            self.floor_pattern = floor.pattern.filtered_func()
             self.floor_fade_table = fields.scalar(ti.f32, FADE_SIZE + 2)
             fields.fill(self.floor_fade_table,
                         np.exp(-np.arange(FADE_SIZE + 2) * (FADE_RANGE / FADE_SIZE)).astype(np.float32))

@@ -71,10 +71,9 @@ class MeshInstances:
         kinds: the scene's :class:`~engine.scene.spec.ParticleKind` tuple.
         first: the primitive id of slot 0's first triangle.
         limit: ids must stay below this one (the depth buffer's reserved ids begin there).
-        pattern_func: turns a look's pattern into ``color(uv) -> vec3``.
     """
 
-    def __init__(self, pool: ParticlePool, kinds, first: int, limit: int, pattern_func):
+    def __init__(self, pool: ParticlePool, kinds, first: int, limit: int):
         self.pool = pool
         self.first = first
         n = len(kinds)
@@ -108,7 +107,7 @@ class MeshInstances:
                 axis[index] = np.asarray(constant_axis) / np.linalg.norm(constant_axis)
             if look.pattern is not None:
                 pattern[index] = len(self.patterns)
-                self.patterns.append(pattern_func(look.pattern))
+                self.patterns.append(look.pattern.color_func())
             elif constant_or_none(kind.color) is None:
                 reads_color[index] = 1
             else:

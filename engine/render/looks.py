@@ -6,10 +6,10 @@ changes them. Brightness over life follows ``(1 − age/lifespan) ** fade``;
 white-hot to the particle's own colour (sparks, embers).
 """
 
-from __future__ import annotations
-
 import os
 from dataclasses import dataclass, field
+
+import taichi as ti
 
 from engine import checks
 from engine.errors import EmberError
@@ -17,6 +17,8 @@ from engine.render import meshes
 from engine.render.curves import Curve, Gradient
 from engine.render.textures import check_shape
 from engine.sim.emit.obj import load_obj
+
+vec2, vec3 = ti.math.vec2, ti.math.vec3
 
 BLENDS = ("add", "over")
 
@@ -209,6 +211,24 @@ def check_look(name: str, look) -> None:
 # --- looks of spring networks: drawn as geometry through the depth buffer ---
 
 
+@ti.func
+def _square_wave_integral(a: ti.f32, b: ti.f32):
+    """(integral, length) over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
+
+    Its antiderivative is the triangle wave S(x) = 1 - |2 fract(x / 2) - 1|, so
+    the integral is S(b) - S(a) and the mean is their ratio (the box-filtered
+    checker of Quilez, "Filtering the checkerboard pattern", iquilezles.org,
+    2010). The interval is widened to at least a thousandth of a square,
+    symmetrically: float32's fract would leave too few bits in a narrower
+    difference, and a box that narrow is a point sample to within a
+    thousandth of the contrast. The caller divides, once for both axes.
+    """
+    centre, half = 0.5 * (a + b), ti.max(0.5 * (b - a), 0.5e-3)
+    s_a = ti.abs(2.0 * ti.math.fract(0.5 * (centre - half)) - 1.0)
+    s_b = ti.abs(2.0 * ti.math.fract(0.5 * (centre + half)) - 1.0)
+    return s_a - s_b, 2.0 * half
+
+
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Solid:
@@ -216,8 +236,31 @@ class Solid:
 
     color: tuple[float, float, float] = (0.8, 0.8, 0.8)
 
+    #: The same colour everywhere: a surface needs no uv to shade it.
+    uniform = True
+
     def __post_init__(self):
         object.__setattr__(self, "color", checks.vec3("Solid.color", self.color))
+
+    def color_func(self):
+        """``@ti.func color(uv: vec2) -> vec3``: the linear albedo at ``uv``."""
+        color = self.color
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            return vec3(color)
+
+        return shade
+
+    def filtered_func(self):
+        """``@ti.func color(lo: vec2, hi: vec2) -> vec3``: the mean albedo over the uv box [lo, hi]."""
+        color = self.color
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            return vec3(color)
+
+        return filtered
 
 
 @checks.suggest_keywords
@@ -233,6 +276,36 @@ class Checker:
             raise EmberError("Checker.colors must hold two colours")
         object.__setattr__(self, "colors", tuple(checks.vec3("Checker.colors", c) for c in self.colors))
         object.__setattr__(self, "squares", tuple(checks.count("Checker.squares", int(n), 1) for n in self.squares))
+
+    uniform = False
+
+    def color_func(self):
+        """``@ti.func color(uv: vec2) -> vec3``: the colour of the square holding ``uv``."""
+        (a, b), (nu, nv) = self.colors, self.squares
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            parity = (ti.i32(ti.floor(uv.x * nu)) + ti.i32(ti.floor(uv.y * nv))) % 2
+            return vec3(a) if parity == 0 else vec3(b)
+
+        return shade
+
+    def filtered_func(self):
+        """``@ti.func color(lo: vec2, hi: vec2) -> vec3``: the mean over the uv box [lo, hi].
+
+        The checker is the product of a square wave in u and one in v; a box
+        filter is separable, so its mean is the product of the two means.
+        """
+        (a, b), (nu, nv) = self.colors, self.squares
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            along_u, length_u = _square_wave_integral(lo.x * nu, hi.x * nu)
+            along_v, length_v = _square_wave_integral(lo.y * nv, hi.y * nv)
+            even = (along_u * along_v) / (length_u * length_v)
+            return vec3(a) * (0.5 + 0.5 * even) + vec3(b) * (0.5 - 0.5 * even)
+
+        return filtered
 
 
 @checks.suggest_keywords
@@ -251,6 +324,62 @@ class Stripes:
         checks.count("Stripes.count", self.count, minimum=1)
         if self.along not in ("u", "v"):
             raise EmberError(f"Stripes.along must be 'u' or 'v', got {self.along!r}")
+
+    uniform = False
+
+    def color_func(self):
+        """``@ti.func color(uv: vec2) -> vec3``: the colour of the band holding ``uv`` (bands
+        below 0 and above ``count`` continue the first and the last)."""
+        colors, count, axis = self.colors, self.count, 0 if self.along == "u" else 1
+        palette = len(colors)
+
+        @ti.func
+        def shade(uv: vec2) -> vec3:
+            band = ti.min(ti.max(ti.i32(ti.floor(uv[axis] * count)), 0), count - 1) % palette
+            out = vec3(colors[0])
+            for c in ti.static(range(palette)):
+                if band == c:
+                    out = vec3(colors[c])
+            return out
+
+        return shade
+
+    def filtered_func(self):
+        """``@ti.func color(lo: vec2, hi: vec2) -> vec3``: the mean over the uv box [lo, hi], each
+        colour weighted by how much of the box's extent across the bands shows it."""
+        colors, count, axis = self.colors, self.count, 0 if self.along == "u" else 1
+        palette = len(colors)
+        last = (count - 1) % palette
+
+        @ti.func
+        def measure(t: ti.f32, c: ti.template()) -> ti.f32:
+            # How much of (-inf, t] [bands] shows colour c: band floor(t) % palette inside
+            # [0, count), band 0 below and band count - 1 above (the clamp of color_func).
+            inside = ti.math.clamp(t, 0.0, float(count))
+            cycles = ti.floor(inside / palette)
+            out = cycles + ti.math.clamp(inside - cycles * palette - c, 0.0, 1.0)
+            if ti.static(c == 0):
+                out += ti.min(t, 0.0)
+            if ti.static(c == last):
+                out += ti.max(t - count, 0.0)
+            return out
+
+        @ti.func
+        def filtered(lo: vec2, hi: vec2) -> vec3:
+            t0, t1 = lo[axis] * count, hi[axis] * count
+            out = vec3(0.0)
+            if t1 - t0 < 1.0e-3:
+                band = ti.min(ti.max(ti.i32(ti.floor(0.5 * (t0 + t1))), 0), count - 1) % palette
+                for c in ti.static(range(palette)):
+                    if band == c:
+                        out = vec3(colors[c])
+            else:
+                inverse_length = 1.0 / (t1 - t0)
+                for c in ti.static(range(palette)):
+                    out += vec3(colors[c]) * ((measure(t1, c) - measure(t0, c)) * inverse_length)
+            return out
+
+        return filtered
 
 
 PATTERNS = (Solid, Checker, Stripes)
