@@ -36,7 +36,7 @@ def expected_stages(world) -> set[str]:
     """The stages a world's frame runs through the frame loop, from what it was built with."""
     names = {"lifecycle", "motion", "camera", "sprites (additive)", "resolve", "image to host",
              "write: hand-off to the writer", OTHER}
-    optional = {"networks": ["networks"], "gravitation": ["gravitation"], "translucent": ["translucent (sorted)"],
+    optional = {"network_stage": ["networks"], "gravitation": ["gravitation"], "translucent": ["translucent (sorted)"],
                 "bloom": ["bloom"], "geometry": ["geometry: rasterise", "geometry: shade"]}
     for attribute, stages in optional.items():
         if getattr(world, attribute) is not None:
