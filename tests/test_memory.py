@@ -37,10 +37,13 @@ def _field_bytes(owner, leave_out=()) -> int:
 
 
 def _look_tables(world) -> int:
-    """Bytes of the fields that the look fixes: curve tables and sprite images, the geometry's lists, the seed."""
+    """Bytes of the fields that the look fixes: curve tables and sprite images, the geometry's lists and the
+    floor's fade table, the seed."""
     total = _field_bytes(world.appearance) + _field_bytes(world)
     if world.geometry is not None:
         total += _field_bytes(world.geometry, {spec.name for spec, _ in GeometryRenderer.sample_layout(1, 1)})
+        if world.geometry.floor is not None:
+            total += _field_bytes(world.geometry.floor)
     return total
 
 

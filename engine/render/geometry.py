@@ -11,7 +11,7 @@ anti-aliases every edge. Sprites are then depth-tested against the samples
 (:mod:`engine.render.sprites`), so geometry and particles composite by depth.
 
 The floor is never rasterised. The shade pass meets each pixel's ray with
-the floor plane in closed form: a pixel none of whose samples holds a
+the floor plane in closed form (:mod:`engine.render.floor`): a pixel none of whose samples holds a
 primitive is shaded once, with the floor pattern box-filtered over the
 pixel's footprint on the plane. A pixel that one smooth surface covers (every
 sample holds the same primitive, or triangles that share an edge, and the
@@ -37,6 +37,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from engine.render.floor import FloorShader
 from engine.render.framebuffer import Framebuffer
 from engine.render.instances import MeshInstances, check_ids, triangles_per_slot
 from engine.render.looks import Mesh, Surface, Tube
@@ -66,9 +67,6 @@ def check_scene(scene) -> None:
     segments = sum(len(n.segments) for n in scene.networks if isinstance(n.look, Tube))
     check_ids(scene.capacity, triangles_per_slot(scene.kinds), BALL_BASE - len(scene.props) - triangles - segments)
 
-
-#: The floor's distance fade exp(-u) is tabulated over u in [0, FADE_RANGE] at FADE_SIZE steps.
-FADE_RANGE, FADE_SIZE = 16.0, 2048
 
 #: Samples per pixel side of the visibility buffer.
 SUPERSAMPLE = 2
@@ -162,12 +160,7 @@ class GeometryRenderer:
                                         BALL_BASE - len(self.balls))
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
-        if floor is not None:
-            self.floor_height, self.floor_tile, self.floor_extent = floor.height, floor.tile, floor.extent
-            self.floor_pattern = floor.pattern.filtered_func()
-            self.floor_fade_table = fields.scalar(ti.f32, FADE_SIZE + 2)
-            fields.fill(self.floor_fade_table,
-                        np.exp(-np.arange(FADE_SIZE + 2) * (FADE_RANGE / FADE_SIZE)).astype(np.float32))
+        self.floor = FloorShader(floor, light, self.balls) if floor is not None else None
         # The image's own grid, for the ray through each pixel's centre.
         self.pixel_raster = Raster(framebuffer.width, framebuffer.height)
         # Each ball's bounding rectangle of samples this frame: x0, y0, x1, y1.
@@ -340,14 +333,6 @@ class GeometryRenderer:
                         ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
-    def _floor_distance(self, ray: vec3, eye: vec3) -> ti.f32:
-        """View depth where ``ray`` (unit depth along forward) meets the floor plane, or -1 if it does not."""
-        t = -1.0
-        if ray.y * (self.floor_height - eye.y) > 0.0:
-            t = (self.floor_height - eye.y) / ray.y
-        return t
-
-    @ti.func
     def _ball_box(self, centre: vec3, radius: ti.f32, view: ti.template()):
         """The rectangle of samples (x0, y0, x1, y1) that a ball can cover, the whole grid if unsure.
 
@@ -473,101 +458,6 @@ class GeometryRenderer:
         return self._lit(albedo, n)
 
     @ti.func
-    def _floor_albedo(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3, eye: vec3) -> vec3:
-        """The floor pattern's mean over the footprint of a cell whose ray ``ray`` meets the floor at depth ``t``.
-
-        ``step_x``, ``step_y``: the change of the ray across the cell. The ground
-        point g = eye + r (h - eye.y) / r.y moves by t (s - r s.y / r.y) for a
-        change s of the ray (the derivative of the ray-plane intersection), so the
-        footprint is the parallelogram those two vectors span; the pattern is
-        box-filtered over its bounding box in uv.
-        """
-        inverse_y = 1.0 / ray.y
-        along_x = t * (step_x - ray * (step_x.y * inverse_y))
-        along_y = t * (step_y - ray * (step_y.y * inverse_y))
-        ground = eye + ray * t
-        centre = vec2(ground.x, ground.z)
-        half = 0.5 * (ti.abs(vec2(along_x.x, along_x.z)) + ti.abs(vec2(along_y.x, along_y.z)))
-        inverse_tile = 1.0 / self.floor_tile
-        return self.floor_pattern((centre - half) * inverse_tile, (centre + half) * inverse_tile)
-
-    @ti.func
-    def _floor_light(self, ground: vec3, eye: vec3) -> ti.f32:
-        """The factor that lights the floor's albedo at world point ``ground``: diffuse, ambient and ball shadows.
-
-        The floor's normal is constant, so the light is a factor on the albedo
-        (:meth:`_lit`). A ball's shadow along the light leaves only the ambient
-        share; the sky a ball hides nearby (the solid angle it covers, roughly
-        (r / d)^2) darkens the floor under it: it rests, not floats.
-        """
-        normal_y = 1.0
-        if eye.y < self.floor_height:
-            normal_y = -1.0
-        light = vec3(self.light_direction)
-        diffuse = ti.max(normal_y * light.y, 0.0) * self.light_intensity
-        factor = self.ambient + (1.0 - self.ambient) * diffuse
-        for b, ball in ti.static(enumerate(self.balls)):
-            centre, radius = vec3(ball[0]), ball[1]
-            to_centre = centre - ground
-            along = to_centre.dot(light)
-            if along > 0.0 and (to_centre - along * light).norm() < radius:
-                factor = self.ambient
-            factor *= 1.0 - 0.6 * ti.min((radius / to_centre.norm()) ** 2, 1.0)
-        return factor
-
-    @ti.func
-    def _footprint_reach(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3) -> ti.f32:
-        """A bound [m] on how far a pixel's samples' ground points lie from its centre's (see :meth:`_floor_albedo`).
-
-        The samples sit a quarter pixel off the centre along each axis, so the
-        linearised offset is at most (|along_x| + |along_y|) / 4; twice that
-        leaves room for the curvature of the ray-plane map across the pixel.
-        """
-        inverse_y = 1.0 / ray.y
-        along_x = t * (step_x - ray * (step_x.y * inverse_y))
-        along_y = t * (step_y - ray * (step_y.y * inverse_y))
-        return 0.5 * (along_x.norm() + along_y.norm())
-
-    @ti.func
-    def _near_shadow_edge(self, ground: vec3, reach: ti.f32) -> bool:
-        """Whether a ball's shadow edge may pass within ``reach`` [m] of the floor point ``ground``.
-
-        Both tests of :meth:`_floor_light`, the distance from the ball's axis
-        along the light and the distance along it, change by at most the
-        distance the point moves (projections are 1-Lipschitz): farther than
-        ``reach`` from both thresholds, every sample agrees with the centre.
-        """
-        near = False
-        light = vec3(self.light_direction)
-        for b, ball in ti.static(enumerate(self.balls)):
-            to_centre = vec3(ball[0]) - ground
-            along = to_centre.dot(light)
-            if ti.abs(along) <= reach or ti.abs((to_centre - along * light).norm() - ball[1]) <= reach:
-                near = True
-        return near
-
-    @ti.func
-    def _floor_fade(self, ground: vec3, eye: vec3) -> ti.f32:
-        """The floor's share left at ``ground`` after fading into the background with distance.
-
-        The fade is what keeps the horizon, where squares shrink below a pixel,
-        from aliasing. Past four extents (a share under 1.2e-7, below float32's
-        step at 1, where a coverage of 1 - share would round to 1) it is 0: the
-        far floor then adds no denormal colour for the resolve to grind through.
-        exp(-u) is read from a table over [0, 16] with linear interpolation (the
-        libm call cost a third of the floor's time): its error is under
-        h^2 / 8 · max|exp''| = (16 / 2048)^2 / 8 = 7.7e-6, a 500th of an 8-bit level.
-        """
-        u = ((ground - eye).norm() / self.floor_extent) ** 2
-        out = 0.0
-        if u < FADE_RANGE:
-            position = u * (FADE_SIZE / FADE_RANGE)
-            i = ti.i32(position)
-            f = position - i
-            out = self.floor_fade_table[i] * (1.0 - f) + self.floor_fade_table[i + 1] * f
-        return out
-
-    @ti.func
     def _pixel_steps(self, view: ti.template()):
         """The eye [m], and how a :func:`sample_ray` changes over one image pixel to the right and down."""
         eye, right, up, focal = view.eye, view.right, view.up, view.focal
@@ -614,23 +504,23 @@ class GeometryRenderer:
         if empty:
             t = -1.0
             if ti.static(self.has_floor):
-                t = self._floor_distance(ray, origin)
+                t = self.floor.distance(ray, origin)
                 if t > 0.0:
-                    fade = self._floor_fade(origin + ray * t, origin)
+                    fade = self.floor.fade(origin + ray * t, origin)
                     if fade > 0.0:
                         light = 0.0
                         ground = origin + ray * t
                         if ti.static(self.has_balls):
-                            if self._near_shadow_edge(ground, self._footprint_reach(ray, t, step_x, step_y)):
+                            if self.floor.near_shadow_edge(ground, self.floor.footprint_reach(ray, t, step_x, step_y)):
                                 for sy, sx in ti.static(ti.ndrange(s, s)):
                                     cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                    light += self._floor_light(origin + cell * self._floor_distance(cell, origin),
+                                    light += self.floor.light(origin + cell * self.floor.distance(cell, origin),
                                                                origin) / (s * s)
                             else:  # every sample on the same side of every shadow's edge
-                                light = self._floor_light(ground, origin)
+                                light = self.floor.light(ground, origin)
                         else:
-                            light = self._floor_light(ground, origin)
-                        color = self._floor_albedo(ray, t, step_x, step_y, origin) * (light * fade)
+                            light = self.floor.light(ground, origin)
+                        color = self.floor.albedo(ray, t, step_x, step_y, origin) * (light * fade)
                         coverage = fade
             if ti.static(self.depth_read):
                 for sy, sx in ti.static(ti.ndrange(s, s)):
@@ -638,7 +528,7 @@ class GeometryRenderer:
                     if ti.static(self.has_floor):
                         if t > 0.0:
                             cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                            depth = self._floor_distance(cell, origin)
+                            depth = self.floor.distance(cell, origin)
                     self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
         else:
             primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
@@ -651,7 +541,7 @@ class GeometryRenderer:
                 if once:  # the floor must lie behind every sample
                     for sy, sx in ti.static(ti.ndrange(s, s)):
                         cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                        t = self._floor_distance(cell, origin)
+                        t = self.floor.distance(cell, origin)
                         if 0.0 < t < self._key_depth(keys[sy * s + sx]):  # as the per-sample test below
                             once = False
             if once:
@@ -681,13 +571,13 @@ class GeometryRenderer:
                         primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
                     if ti.static(self.has_floor):
                         cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                        t = self._floor_distance(cell, origin)
+                        t = self.floor.distance(cell, origin)
                         if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
                             ground = origin + cell * t
-                            fade = self._floor_fade(ground, origin)
+                            fade = self.floor.fade(ground, origin)
                             if fade > 0.0:
-                                albedo = self._floor_albedo(cell, t, step_x / s, step_y / s, origin)
-                                color += albedo * (self._floor_light(ground, origin) * fade)
+                                albedo = self.floor.albedo(cell, t, step_x / s, step_y / s, origin)
+                                color += albedo * (self.floor.light(ground, origin) * fade)
                                 covered += fade
                             depth, primitive = t, -1
                     if primitive >= 0:
