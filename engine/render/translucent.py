@@ -382,20 +382,11 @@ class TranslucentRenderer:
     @ti.func
     def _upsample(self, level: ti.template(), y: ti.i32, x: ti.i32, farthest: ti.f32, samples: ti.template()):
         """Layer ``level`` at image pixel (y, x): (premultiplied colour, transmittance) and Σ T α z."""
-        factor, row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
-        u = (ti.f32(x) + 0.5) * (1.0 / factor) - 0.5
-        v = (ti.f32(y) + 0.5) * (1.0 / factor) - 0.5
-        i0, j0 = ti.i32(ti.floor(u)), ti.i32(ti.floor(v))
-        fx, fy = u - i0, v - j0
-        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
-        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
+        row = ti.static(self.levels[level][1])
+        x0, x1, y0, y1, fx, fy = self._corners(level, y, x)
         held = vec4(0.0, 0.0, 0.0, 1.0)
         depth_sum = 0.0
-        empty = True
-        for dy, dx in ti.static(ti.ndrange(2, 2)):
-            if self.reduced_over[row + (y1 if dy else y0), x1 if dx else x0].w < 1.0:
-                empty = False
-        if not empty:  # most pixels of most frames: nothing reduced near them
+        if self._reduced_near(level, y, x):  # not in most pixels of most frames
             total = 0.0
             held = vec4(0.0)
             best = 2.0
@@ -482,14 +473,23 @@ class TranslucentRenderer:
         return reaches
 
     @ti.func
+    def _corners(self, level: ti.template(), y: ti.i32, x: ti.i32):
+        """The four pixels of layer ``level`` that image pixel (y, x) upsamples from, (x0, x1, y0, y1)
+        clamped to the layer, and its bilinear weights' fractions (fx, fy)."""
+        factor, _row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
+        u = (ti.f32(x) + 0.5) * (1.0 / factor) - 0.5
+        v = (ti.f32(y) + 0.5) * (1.0 / factor) - 0.5
+        i0, j0 = ti.i32(ti.floor(u)), ti.i32(ti.floor(v))
+        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
+        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
+        return x0, x1, y0, y1, u - i0, v - j0
+
+    @ti.func
     def _reduced_near(self, level: ti.template(), y: ti.i32, x: ti.i32) -> ti.i32:
         """Whether any of the four pixels of layer ``level`` that image pixel (y, x) upsamples from
         holds light (:meth:`_upsample` reads those four alone)."""
-        factor, row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
-        i0 = ti.i32(ti.floor((ti.f32(x) + 0.5) * (1.0 / factor) - 0.5))
-        j0 = ti.i32(ti.floor((ti.f32(y) + 0.5) * (1.0 / factor) - 0.5))
-        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
-        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
+        row = ti.static(self.levels[level][1])
+        x0, x1, y0, y1, _fx, _fy = self._corners(level, y, x)
         near = 0
         for dy, dx in ti.static(ti.ndrange(2, 2)):
             if self.reduced_over[row + (y1 if dy else y0), x1 if dx else x0].w < 1.0:
