@@ -20,6 +20,7 @@ from engine.app.runtime import ARCHES
 from engine.app.skeleton import write_skeleton
 from engine.build.world import build
 from engine.errors import EmberError
+from engine.outputs import exr
 from engine.report import write_report
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -107,9 +108,14 @@ def _add_render(commands) -> None:
     parser.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
     parser.add_argument("--out", help="output folder of a PNG sequence (default renders/PRESET), or the file of an "
                                       "animation (default renders/PRESET.gif, .webp, .apng or .mp4)")
-    parser.add_argument("--format", choices=["png", "gif", "webp", "apng", "mp4"],
-                        help="png (a folder of frames, the default), gif, webp, apng or mp4; "
-                             "without it, taken from the suffix of --out")
+    parser.add_argument("--format", choices=["png", "exr", "gif", "webp", "apng", "mp4"],
+                        help="png (a folder of frames, the default), exr (a folder of scene-linear OpenEXR frames), "
+                             "gif, webp, apng or mp4; without it, taken from the suffix of --out")
+    parser.add_argument("--exr-layers", metavar="LAYERS",
+                        help="with --format exr, extra layers beside RGBA, comma-separated: Z (view depth in metres) "
+                             "and bloom (the glow as its own layer, left out of RGBA)")
+    parser.add_argument("--exr-compression", choices=list(exr.COMPRESSIONS),
+                        help=f"with --format exr (default {exr.DEFAULT_COMPRESSION}, lossless)")
     parser.add_argument("--contact-sheet", action="store_true",
                         help="also write a contact sheet of 12 evenly spaced frames "
                              "(OUT/contact_sheet.png, or NAME.sheet.png beside NAME.gif)")

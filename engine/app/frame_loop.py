@@ -88,7 +88,8 @@ class Progress:
 
 def render_sequence(world: World, frames: int, directory: Path | None, progress: bool = True,
                     checkpoint_every: int | None = None, stop=None, output=None,
-                    transparent: bool = False, profile: str | None = None) -> RenderSummary:
+                    transparent: bool = False, profile: str | None = None,
+                    linear_layers: tuple[str, ...] | None = None) -> RenderSummary:
     """Step and render ``frames`` frames of ``world`` into ``output`` (default: ``directory/frame_NNNN.png``).
 
     Frames are numbered from ``world.frame``: 0 for a new world, the
@@ -109,6 +110,10 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
             for several.
         transparent: render (H, W, 4) RGBA frames with the background left
             out (``World.render(transparent=True)``) instead of (H, W, 3) RGB.
+        linear_layers: hand the output scene-linear frames
+            (:meth:`World.render_linear`, :class:`engine.render.display.LinearFrame`)
+            with these extra layers (``"Z"``, ``"bloom"``; see :mod:`engine.outputs.exr`)
+            instead of 8-bit images; ``None``: 8-bit images.
         profile: ``"stages"`` or ``"kernels"`` (:data:`engine.app.profile.PROFILES`):
             time each stage of every frame with ``world.clock`` into
             ``summary.profile``; ``"kernels"`` also clears Taichi's kernel
@@ -119,7 +124,14 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
         directory.mkdir(parents=True, exist_ok=True)
     if output is None:
         output = PngSequence(directory)
-    render = (lambda: world.render(transparent=True)) if transparent else world.render
+    if linear_layers is not None:
+        glow = "bloom" in linear_layers
+
+        def render():
+            return world.render_linear(transparent=transparent, glow=glow)
+    else:
+        def render():
+            return world.render(transparent=transparent)
     first = world.frame
     bar = Progress(frames) if progress else None
     summary = RenderSummary(frames=0, wall_seconds=0.0, first=first)
@@ -152,7 +164,7 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
                     summary.checkpoint_path = checkpoint.save(
                         world, directory / checkpoint.CHECKPOINT_NAME,
                         extra={"checkpoint_every": checkpoint_every, "frames": first + frames,
-                               "transparent": transparent})
+                               "transparent": transparent, "linear_layers": linear_layers})
                     summary.checkpoint_frame = index + 1
             if profile == "kernels" and index == first:
                 ti.profiler.clear_kernel_profiler_info()  # the first frame's launches compile

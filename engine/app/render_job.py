@@ -12,9 +12,11 @@ checkpoint) is refused unless ``--overwrite`` (delete them first) or
 
 The output format is ``--format``, else the suffix of ``--out``
 (``shot.gif``, ``shot.webp``, ``shot.apng``, ``shot.mp4``), else a PNG
-sequence. An animation is one file: an existing one is replaced only with
-``--overwrite`` (atomically, when the new one is complete); it cannot be
-resumed, so ``--resume`` and ``--checkpoint-every`` are refused for it.
+sequence. ``--format exr`` is a sequence too, of scene-linear EXR frames
+(:mod:`engine.outputs.exr`), with the same folder policy and resume. An
+animation is one file: an existing one is replaced only with ``--overwrite``
+(atomically, when the new one is complete); it cannot be resumed, so
+``--resume`` and ``--checkpoint-every`` are refused for it.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from engine.build.preflight import check_memory, check_scene_memory
 from engine.build.prepare import prepared_scene
 from engine.build.world import build
 from engine.errors import EffectError, EmberError, raise_all
+from engine.outputs import exr, pipeline
 from engine.outputs.png import existing_frames, frame_index, frame_path, remove_frames, remove_partial_files
 from engine.outputs.video import check_available
 from engine.scene.params import collect_overrides, scene_digest
@@ -71,6 +74,8 @@ class RenderJob:
     sheet: Path | None = None  # where the contact sheet goes, if one is asked for
     transparent: bool = False  # RGBA frames without the background
     profile: str | None = None  # a value of engine.app.profile.PROFILES: print the time of each stage
+    exr_layers: tuple[str, ...] = ()  # with --format exr: the extra layers (engine.outputs.exr.LAYERS)
+    exr_compression: str = exr.DEFAULT_COMPRESSION
 
 
 def requested_fps(args) -> float | None:
@@ -191,6 +196,16 @@ def _format_problems(args, name: str, frames: int, width: int | None, height: in
             check_available()
         except EmberError as error:
             problems.append(str(error))
+    if name == "exr":
+        if not pipeline.available("exr"):
+            problems.append(f"--format exr needs the openexr package: {pipeline.INSTALL_HINT}")
+        if getattr(args, "contact_sheet", False):
+            problems.append("--contact-sheet lays out 8-bit frames; render the sheet from a PNG render of the same "
+                            "options (the frames are the same light)")
+    else:
+        for option in ("exr_layers", "exr_compression"):
+            if getattr(args, option, None) is not None:
+                problems.append(f"--{option.replace('_', '-')} applies to --format exr, not {name}")
     if spec.holds_frames and width is not None:
         needed = outputs.held_bytes(name, frames, width, height, 4 if transparent else 3)
         if needed > outputs.MAX_HELD_BYTES:
@@ -206,15 +221,15 @@ def _format_problems(args, name: str, frames: int, width: int | None, height: in
     return problems
 
 
-def _resume_problems(header: dict, expected: dict, frames: int, out: Path) -> list[str]:
+def _resume_problems(header: dict, expected: dict, frames: int, out: Path, suffix: str) -> list[str]:
     problems = checkpoint.mismatches(header["settings"], expected)
     at = header["frame"]
     if at > frames:
         problems.append(f"the checkpoint is after frame {at - 1}, past the {frames} frames asked for")
-    on_disk = {frame_index(p) for p in existing_frames(out)}
+    on_disk = {frame_index(p) for p in existing_frames(out, suffix)}
     missing = [i for i in range(at) if i not in on_disk]
     if missing:
-        problems.append(f"cannot resume: {frame_path(out, missing[0]).name} is missing "
+        problems.append(f"cannot resume: {frame_path(out, missing[0], suffix).name} is missing "
                         f"({len(missing)} of the {at} frames before the checkpoint); render again with --overwrite")
     return problems
 
@@ -289,12 +304,20 @@ def prepare(args) -> RenderJob:
             problems.append("the frames before the checkpoint have a background; resume without --transparent")
         transparent = bool(extra.get("transparent", False))
     problems += _format_problems(args, name, frames, width, height, scene.fps, transparent)
+    exr_layers, found = exr.parse_layers(getattr(args, "exr_layers", None))
+    problems += found
+    if header and name == "exr":
+        saved_layers = tuple(extra.get("linear_layers") or ())
+        if getattr(args, "exr_layers", None) is not None and exr_layers != saved_layers:
+            problems.append(f"the frames before the checkpoint have the layers {','.join(saved_layers) or 'RGBA only'};"
+                            " resume without --exr-layers, or with the same")
+        exr_layers = saved_layers
     if header and width is not None:
         expected = {"scene": scene_digest(scene), "width": width, "height": height,
                     "seed": seed if seed is not None else scene.seed}
         if integrator:
             expected["integrator"] = integrator
-        problems += _resume_problems(header, expected, frames, out)
+        problems += _resume_problems(header, expected, frames, out, ".exr" if name == "exr" else ".png")
     if width is not None and args.arch == "cpu":
         try:
             check_scene_memory(scene, width, height, "cpu", integrator)
@@ -305,7 +328,9 @@ def prepare(args) -> RenderJob:
                      arch=args.arch, threads=args.threads, progress=not args.quiet,
                      checkpoint_every=checkpoint_every, overwrite=args.overwrite,
                      resume_from=out / checkpoint.CHECKPOINT_NAME if args.resume else None, integrator=integrator,
-                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None))
+                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None),
+                     exr_layers=exr_layers,
+                     exr_compression=getattr(args, "exr_compression", None) or exr.DEFAULT_COMPRESSION)
 
 
 def _preload_sheet(sheet, out: Path, before: int) -> None:
@@ -320,7 +345,7 @@ def execute(job: RenderJob) -> int:
     """Build, resume or clear, render and report; the exit code (130 or 143 when a signal stopped it)."""
     backend = runtime.init(job.arch, threads=job.threads, kernel_profiler=job.profile == "kernels")
     options = {"integrator": job.integrator} if job.integrator else {}
-    world = build(job.scene, job.width, job.height, seed=job.seed, **options)
+    world = build(job.scene, job.width, job.height, seed=job.seed, depth_layer="Z" in job.exr_layers, **options)
     out = job.out
     sequence = outputs.FORMATS[job.format].suffix is None
     what = f"into {out}/" if sequence else f"into {out}"
@@ -339,7 +364,8 @@ def execute(job: RenderJob) -> int:
         kind = "" if sequence else f" as {job.format}"
         print(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
               f"{what}{kind}")
-    main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame)
+    main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame,
+                               job.exr_compression)
     sheet = None
     if job.sheet is not None:
         sheet = outputs.ContactSheet(job.sheet, job.frames, job.scene.fps)
@@ -350,7 +376,8 @@ def execute(job: RenderJob) -> int:
             summary = render_sequence(world, job.frames - world.frame, out if sequence else None,
                                       progress=job.progress, checkpoint_every=job.checkpoint_every, stop=stop,
                                       output=outputs.Outputs(main, sheet), transparent=job.transparent,
-                                      profile=job.profile)
+                                      profile=job.profile,
+                                      linear_layers=job.exr_layers if job.format == "exr" else None)
         except OSError as error:
             raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
     for line in summary.lines():

@@ -22,6 +22,8 @@ from engine.errors import EmberError
 from engine.render.appearance import Appearance, KindLook
 from engine.render.bloom import BloomStage
 from engine.render.camera import camera_at
+from engine.render.depth import DepthLayer
+from engine.render.display import LinearFrame
 from engine.render.framebuffer import Framebuffer
 from engine.render.geometry import GeometryRenderer
 from engine.render.geometry import check_scene as check_geometry
@@ -53,7 +55,8 @@ class World:
     """
 
     def __init__(self, scene: Scene, width: int, height: int, seed: int | None = None,
-                 integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO):
+                 integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO,
+                 depth_layer: bool = False):
         if integrator not in INTEGRATORS:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         arch = ti.lang.impl.current_cfg().arch.name
@@ -63,6 +66,7 @@ class World:
             check_integrator(integrator)  # before any field is declared
         self.scene = scene
         self.width, self.height = width, height
+        self.depth_layer = depth_layer
         self.frame_dt = 1.0 / scene.fps
         self.time = 0.0
         self.frame = 0
@@ -132,12 +136,14 @@ class World:
             offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, balls=scene.props, kinds=scene.kinds,
-                                             depth_read=any(k.visible for k in looks))
+                                             depth_read=any(k.visible for k in looks) or self.depth_layer)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
         self.sprites = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
         self.translucent = None
         if has_over:
-            self.translucent = TranslucentRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
+            self.translucent = TranslucentRenderer(self.pool, self.appearance, self.framebuffer, self.geometry,
+                                                   keeps_depth=self.depth_layer)
+        self.depth = DepthLayer(self.framebuffer, self.geometry, self.translucent) if self.depth_layer else None
         self.bloom = None
         if scene.bloom is not None:
             self.bloom = BloomStage(scene.bloom, self.framebuffer)
@@ -269,6 +275,37 @@ class World:
         ``transparent`` the background is left out: (height, width, 4) uint8,
         straight alpha, for compositing.
         """
+        self._draw(camera)
+        bottom = self.scene.background
+        top = self.scene.background_top or bottom
+        self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure, transparent,
+                                 self.clock)
+        with self.clock.stage("image to host"):
+            return self.framebuffer.to_numpy(transparent)
+
+    def render_linear(self, camera=None, transparent: bool = False, glow: bool = False) -> LinearFrame:
+        """The current frame in scene-linear light, before the display transform (for EXR frames).
+
+        As :meth:`render`, but the light is kept as float32, exposure applied
+        and premultiplied by alpha (:meth:`Framebuffer.resolve_linear`);
+        ``glow``: the bloom as a layer of its own rather than added in. The
+        frame's ``depth`` is filled for a world built with ``depth_layer``.
+        """
+        placed = self._draw(camera)
+        depth = self.depth.gather() if self.depth is not None else None
+        rgba = np.empty((self.height, self.width, 4), np.float32)
+        glow_layer = np.zeros((self.height, self.width, 3), np.float32) if glow and self.bloom is not None else None
+        bottom = self.scene.background
+        top = self.scene.background_top or bottom
+        self.framebuffer.resolve_linear(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure,
+                                        transparent, rgba, glow_layer, self.clock)
+        if glow and glow_layer is None:
+            glow_layer = np.zeros((self.height, self.width, 3), np.float32)  # a scene without bloom glows nowhere
+        return LinearFrame(rgba=rgba, transparent=transparent, glow=glow_layer, depth=depth, time=self.time,
+                           camera=placed, scene=self.scene.name, width=self.width, height=self.height)
+
+    def _draw(self, camera=None):
+        """Draw every pass of the current frame into the framebuffer; the camera placed at this time."""
         clock = self.clock
         with clock.stage("camera"):
             placed = camera_at(camera or self.scene.camera, self.time)
@@ -282,11 +319,7 @@ class World:
         if self.translucent is not None:
             with clock.stage("translucent (sorted)"):
                 self.translucent.draw(view)
-        bottom = self.scene.background
-        top = self.scene.background_top or bottom
-        self.framebuffer.resolve(ti.math.vec3(*bottom), ti.math.vec3(*top), self.scene.exposure, transparent, clock)
-        with clock.stage("image to host"):
-            return self.framebuffer.to_numpy(transparent)
+        return placed
 
     def stats(self) -> dict[str, int]:
         """Live particles now and running totals."""
@@ -310,10 +343,13 @@ def _with_attributes(kind, extra: dict):
 
 
 def build(scene: Scene, width: int = 640, height: int = 360, seed: int | None = None,
-          integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO) -> World:
+          integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO,
+          depth_layer: bool = False) -> World:
     """Allocate and compile ``scene`` for images of ``width`` × ``height``; ``ti.init`` first.
 
     ``frame_path`` forces how the particles' frame is launched (:class:`engine.sim.frame.FramePath`;
     the default picks by backend and pool size); every path gives the same frames.
+    ``depth_layer``: keep each pixel's view depth for :meth:`World.render_linear` (EXR's ``Z``);
+    the 8-bit frames are the same either way.
     """
-    return World(scene, width, height, seed, integrator, frame_path)
+    return World(scene, width, height, seed, integrator, frame_path, depth_layer)

@@ -1,4 +1,4 @@
-"""Where rendered frames go: a PNG sequence, an animated GIF, WebP or APNG, an MP4, a contact sheet.
+"""Where rendered frames go: a PNG or EXR sequence, an animated GIF, WebP or APNG, an MP4, a contact sheet.
 
 Every output is a sink with ``put(index, image)``, ``flush()``, ``report()``
 and a ``with`` block (:mod:`engine.outputs.sink`); the frame loop
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from engine.outputs.animated import GIF_MAX_FPS, MAX_HELD_BYTES, PillowAnimation, frame_durations, held_bytes
+from engine.outputs.exr import DEFAULT_COMPRESSION, ExrSequence
 from engine.outputs.sequence import PngSequence
 from engine.outputs.sheet import ContactSheet, chosen_frames
 from engine.outputs.sink import FrameSink, partial_path
@@ -34,6 +35,8 @@ class OutputFormat:
 
 FORMATS = {f.name: f for f in (
     OutputFormat("png", None, True, False, True, "a folder of numbered PNG frames (the default)"),
+    OutputFormat("exr", None, True, False, True, "a folder of numbered OpenEXR frames: half-float, scene-linear, "
+                 "premultiplied (needs pip install 'ember[pipeline]')"),
     OutputFormat("gif", ".gif", False, True, False, "animated GIF, 256 colours a frame, dithered"),
     OutputFormat("webp", ".webp", True, True, False, "animated WebP, lossy at quality 90"),
     OutputFormat("apng", ".apng", True, True, False, "animated PNG, lossless"),
@@ -53,10 +56,13 @@ def sheet_path(name: str, out: Path) -> Path:
     return out / SHEET_NAME if FORMATS[name].suffix is None else out.with_name(out.stem + ".sheet.png")
 
 
-def open_output(name: str, out: Path, fps: float, width: int, height: int, planned: int):
-    """The sink of format ``name`` writing to ``out`` (a folder for ``png``, else a file)."""
+def open_output(name: str, out: Path, fps: float, width: int, height: int, planned: int,
+                exr_compression: str = DEFAULT_COMPRESSION):
+    """The sink of format ``name`` writing to ``out`` (a folder for ``png`` and ``exr``, else a file)."""
     if name == "png":
         return PngSequence(out)
+    if name == "exr":
+        return ExrSequence(out, fps, exr_compression)
     if name == "mp4":
         return Mp4Video(out, fps, width, height, planned)
     return PillowAnimation(out, name, fps, planned)
@@ -96,6 +102,6 @@ class Outputs:
         return {name: meter for sink in self.sinks for name, meter in sink.handling_ms.items()}
 
 
-__all__ = ["FORMATS", "GIF_MAX_FPS", "MAX_HELD_BYTES", "SHEET_NAME", "SUFFIXES", "ContactSheet", "FrameSink",
-           "Mp4Video", "OutputFormat", "Outputs", "PillowAnimation", "PngSequence", "chosen_frames",
+__all__ = ["FORMATS", "GIF_MAX_FPS", "MAX_HELD_BYTES", "SHEET_NAME", "SUFFIXES", "ContactSheet", "ExrSequence",
+           "FrameSink", "Mp4Video", "OutputFormat", "Outputs", "PillowAnimation", "PngSequence", "chosen_frames",
            "frame_durations", "held_bytes", "open_output", "partial_path", "sheet_path"]

@@ -48,25 +48,32 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _COLOR_TYPE = {3: 2, 4: 6}  # channels -> PNG colour type (RGB, RGBA), 8 bits each
 
 
-#: Frame files, and the temporary files they are written through.
-FRAME_GLOB, PARTIAL_GLOB = "frame_*.png", "*.tmp"
+#: The suffixes of frame files: PNG sequences, and EXR ones (engine.outputs.exr).
+FRAME_SUFFIXES = (".png", ".exr")
+#: The temporary files frames are written through.
+PARTIAL_GLOB = "*.tmp"
 
 
-def frame_path(directory: Path, index: int) -> Path:
-    """``directory/frame_0000.png`` for index 0."""
-    return directory / f"frame_{index:04d}.png"
+def frame_path(directory: Path, index: int, suffix: str = ".png") -> Path:
+    """``directory/frame_0000.png`` for index 0 (``frame_0000.exr`` with ``suffix=".exr"``)."""
+    return directory / f"frame_{index:04d}{suffix}"
 
 
-def existing_frames(directory: Path) -> list[Path]:
-    """The frame files in ``directory``, sorted (none if it does not exist)."""
+def existing_frames(directory: Path, suffix: str | None = None) -> list[Path]:
+    """The frame files in ``directory`` with ``suffix`` (any of :data:`FRAME_SUFFIXES` when None),
+    sorted (none if it does not exist)."""
     directory = Path(directory)
-    return sorted(directory.glob(FRAME_GLOB)) if directory.is_dir() else []
+    if not directory.is_dir():
+        return []
+    suffixes = FRAME_SUFFIXES if suffix is None else (suffix,)
+    return sorted(p for s in suffixes for p in directory.glob(f"frame_*{s}") if frame_index(p) is not None)
 
 
 def frame_index(path: Path) -> int | None:
-    """12 for ``frame_0012.png``; ``None`` for a name that is not a frame's."""
-    stem = Path(path).name[len("frame_"):-len(".png")]
-    return int(stem) if Path(path).name.startswith("frame_") and stem.isdigit() else None
+    """12 for ``frame_0012.png`` (or ``.exr``); ``None`` for a name that is not a frame's."""
+    name = Path(path).name
+    stem = name[len("frame_"):-len(Path(name).suffix)] if Path(name).suffix in FRAME_SUFFIXES else ""
+    return int(stem) if name.startswith("frame_") and stem.isdigit() else None
 
 
 def remove_partial_files(directory: Path) -> None:
@@ -76,7 +83,8 @@ def remove_partial_files(directory: Path) -> None:
 
 
 def remove_frames(directory: Path, first: int = 0) -> int:
-    """Delete the frames numbered ``first`` and above, and any partial files; return how many."""
+    """Delete the frames (of every suffix) numbered ``first`` and above, and any partial files; return
+    how many."""
     removed = 0
     for path in existing_frames(directory):
         index = frame_index(path)

@@ -15,6 +15,7 @@ class PngSequence(FrameWriter):
     """``directory/frame_NNNN.png``, (H, W, 3) as RGB and (H, W, 4) as RGBA PNGs."""
 
     name = "png"
+    suffix = ".png"
 
     def __init__(self, directory: Path, depth: int = 4):
         super().__init__(directory, depth)
@@ -29,5 +30,5 @@ class PngSequence(FrameWriter):
     def report(self) -> str:
         if self.first is None:
             return f"output        {self.directory}/: no frames"
-        return (f"output        {frame_path(self.directory, self.first)} to "
-                f"{frame_path(self.directory, self.last).name} ({self.written} written)")
+        return (f"output        {frame_path(self.directory, self.first, self.suffix)} to "
+                f"{frame_path(self.directory, self.last, self.suffix).name} ({self.written} written)")

@@ -325,6 +325,58 @@ class Framebuffer:
         if ti.static(self.has_over):
             self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
 
+    def resolve_linear(self, bottom, top, exposure: float, transparent: bool, rgba: np.ndarray,
+                       glow: np.ndarray | None = None, clock: StageClock = NO_CLOCK) -> None:
+        """The frame as scene-linear light into ``rgba``, before the display transform; then clear.
+
+        ``rgba``: (height, width, 4) float32, filled with exposed linear
+        radiance premultiplied by alpha (Porter-Duff's convention, which
+        compositors expect). Opaque (``transparent`` false): the background
+        is in and alpha is 1. ``transparent``: the background is left out and
+        alpha is the share of the pixel covered (geometry, then translucent
+        sprites over it); additive light adds colour without coverage, so it
+        composites as light (alpha 0 where only glow is). The bloom's glow is
+        added to the colour, or with ``glow`` ((height, width, 3) float32)
+        written there instead, for a compositor to grade on its own.
+        :func:`engine.render.display.display_image` turns the result into
+        the 8-bit frame :meth:`resolve` makes.
+        """
+        if self.has_bloom:
+            with clock.stage("bloom"):
+                self.bloom.run(exposure)
+        with clock.stage("resolve"):
+            split = glow is not None
+            self._resolve_linear(bottom, top, exposure, int(transparent), int(split), rgba,
+                                 glow if split else np.zeros((1, 1, 3), np.float32))
+
+    @ti.kernel
+    def _resolve_linear(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32, split: ti.i32,
+                        rgba: ti.types.ndarray(dtype=ti.f32, ndim=3), glow_out: ti.types.ndarray(dtype=ti.f32, ndim=3)):
+        for y, x in ti.ndrange(self.height, self.width):
+            light, through = self._layers(y, x, 1)
+            glow = vec3(0.0)
+            if ti.static(self.has_bloom):
+                glow = self.bloom.glow(y, x)
+            color = light * exposure
+            alpha = 1.0 - through
+            if not transparent:
+                t = 1.0 - (ti.f32(y) + 0.5) / self.height
+                color = (light + (bottom + (top - bottom) * t) * through) * exposure
+                alpha = 1.0
+            if split:
+                for k in ti.static(range(3)):
+                    glow_out[y, x, k] = glow[k]
+            else:
+                color += glow
+            for k in ti.static(range(3)):
+                rgba[y, x, k] = color[k]
+            rgba[y, x, 3] = alpha
+            self.accum[y, x] = ti.Vector([0, 0, 0])
+            if ti.static(self.has_over):
+                self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
+        for y, s in self.lit:
+            self.lit[y, s] = ti.u8(0)
+
     def to_numpy(self, transparent: bool = False) -> np.ndarray:
         """The last resolve's image: (height, width, 3) uint8 sRGB, or (height, width, 4) with straight alpha.
 

@@ -111,7 +111,8 @@ def entry_capacity(capacity: int) -> int:
 class TranslucentRenderer:
     """Composites every ``over`` kind into ``framebuffer.over``."""
 
-    def __init__(self, pool: ParticlePool, appearance: Appearance, framebuffer: Framebuffer, geometry=None):
+    def __init__(self, pool: ParticlePool, appearance: Appearance, framebuffer: Framebuffer, geometry=None,
+                 keeps_depth: bool = False):
         self.pool = pool
         self.appearance = appearance
         self.looks = appearance.looks
@@ -129,7 +130,11 @@ class TranslucentRenderer:
         self.tiles_x, self.tiles_y = self.levels[0][4], self.levels[0][5]
         self.tile_total = self.levels[-1][6] + self.levels[-1][4] * self.levels[-1][5]
         self.entry_count = entry_capacity(pool.capacity)
-        fields.allocate(self, self.layout(pool.capacity, width, height, self.reduces))
+        # keeps_depth: each pixel's Σ T α z survives the pass, for a depth layer
+        # (engine.render.depth) to read; the reduced layers need it within the pass.
+        self.keeps_depth = keeps_depth
+        self.tracks_depth = self.reduces or keeps_depth
+        fields.allocate(self, self.layout(pool.capacity, width, height, self.reduces, keeps_depth))
 
     @staticmethod
     def level_grids(width: int, height: int, reduces: bool) -> list[tuple[int, ...]]:
@@ -145,22 +150,24 @@ class TranslucentRenderer:
         return levels
 
     @staticmethod
-    def layout(capacity: int, width: int, height: int, reduces: bool = False) -> list:
+    def layout(capacity: int, width: int, height: int, reduces: bool = False, keeps_depth: bool = False) -> list:
         """Every field of the pass over a pool of ``capacity`` slots, as (FieldSpec, shape) pairs.
 
         ``reduces``: whether some translucent kind may be drawn at reduced resolution
         (:attr:`engine.render.appearance.KindLook.reducible`), which adds the reduced layers.
+        ``keeps_depth``: whether each pixel's opacity-weighted depth is kept for a depth layer.
         """
         levels = TranslucentRenderer.level_grids(width, height, reduces)
         tiles, spec = sum(lv[4] * lv[5] for lv in levels), fields.FieldSpec
         layout = [(spec("tile_count", ti.i32), tiles), (spec("tile_start", ti.i32), tiles + 1),
                   (spec("tile_fill", ti.i32), tiles), (spec("entries", ti.u64), entry_capacity(capacity)),
                   (spec("dropped", ti.i64), ())]
+        if reduces or keeps_depth:
+            layout.append((spec("over_depth", ti.f32), (height, width)))  # full layer's Σ T α z [m]
         if reduces:
             # The half layer's rows, then the quarter layer's, as wide as the half layer.
             packed = (levels[1][3] + levels[2][3], levels[1][2])
             layout += [(spec("tile_joins", ti.i32), levels[0][4] * levels[0][5]),  # full tiles to upsample into
-                       (spec("over_depth", ti.f32), (height, width)),  # full layer's Σ T α z [m]
                        (spec("reduced_over", ti.f32, (4,)), packed),  # premultiplied colour, transmittance
                        (spec("reduced_layer_depth", ti.f32), packed),  # Σ T α z [m]
                        (spec("reduced_depth", ti.f32), packed)]  # nearest opaque depth it covers [m]
@@ -173,6 +180,15 @@ class TranslucentRenderer:
             out.append(f"render: soft translucent sprites from {HALF_FROM:g} px radius at half, from "
                        f"{QUARTER_FROM:g} px at quarter resolution, upsampled against depth")
         return out
+
+    @ti.func
+    def take_depth(self, y: ti.i32, x: ti.i32):
+        """Pixel (y, x)'s opacity over the frame and the opacity-weighted mean view depth [m] of its
+        sprites (0 where none), read once a frame (``keeps_depth``), then cleared."""
+        opacity = 1.0 - self.framebuffer.over[y, x].w
+        depth = self.over_depth[y, x] / ti.max(opacity, 1e-6)
+        self.over_depth[y, x] = 0.0
+        return opacity, depth
 
     def dropped_count(self) -> int:
         """Sprite-tile overlaps left out since the start for lack of entries."""
@@ -345,7 +361,7 @@ class TranslucentRenderer:
                             self.reduced_layer_depth[row + py, px] += held.w * alpha * z
                         else:
                             fb.over[py, px] = under
-                            if ti.static(self.reduces):
+                            if ti.static(self.tracks_depth):
                                 self.over_depth[py, px] += held.w * alpha * z
 
     # -- the reduced layers -------------------------------------------------
@@ -452,8 +468,11 @@ class TranslucentRenderer:
             quarter, quarter_depth = self._upsample(2, y, x, farthest, samples)
             if half.w < 1.0 or quarter.w < 1.0:
                 reduced, reduced_depth = self._merge(half, half_depth, quarter, quarter_depth)
-                fb.over[y, x], _depth = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
-        self.over_depth[y, x] = 0.0
+                fb.over[y, x], merged = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
+                if ti.static(self.keeps_depth):
+                    self.over_depth[y, x] = merged
+        if ti.static(not self.keeps_depth):
+            self.over_depth[y, x] = 0.0
 
     @ti.func
     def _reduced_reaches(self, tx: ti.i32, ty: ti.i32) -> ti.i32:
@@ -573,5 +592,5 @@ class TranslucentRenderer:
             for y, x in ti.ndrange(self.framebuffer.height, self.framebuffer.width):
                 if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
                     self._join_reduced(y, x)
-                else:
+                elif ti.static(not self.keeps_depth):
                     self.over_depth[y, x] = 0.0
