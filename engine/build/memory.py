@@ -34,8 +34,9 @@ from engine.sim.springs.stage import NetworkStage
 from engine.sim.springs.topology import NetworkTopology
 
 
-def plan_attributes(scene: Scene) -> dict[str, Attribute]:
-    """The built-in attributes this scene needs, each with why."""
+def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attribute]:
+    """The built-in attributes this scene needs, each with why, and the :data:`CATALOG` names in ``extra``
+    that something reading the pool needs even where the scene does not (the USD cache: ``serial``)."""
     kinds = scene.kinds
     visible = [k for k in kinds if not isinstance(k.look, Hidden)]
     needed = ["position", "velocity", "mass"]
@@ -60,6 +61,7 @@ def plan_attributes(scene: Scene) -> dict[str, Attribute]:
         needed.append("serial")
     if any(k.on_contact and not k.die_on_contact for k in kinds):
         needed.append("contact")
+    needed += [name for name in extra if name not in needed]
     return {name: CATALOG[name] for name in needed}
 
 

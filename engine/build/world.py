@@ -53,7 +53,8 @@ class World:
     """
 
     def __init__(self, scene: Scene, width: int, height: int, seed: int | None = None,
-                 integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO):
+                 integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO,
+                 attributes: tuple[str, ...] = ()):
         if integrator not in INTEGRATORS:
             raise EmberError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
         arch = ti.lang.impl.current_cfg().arch.name
@@ -74,7 +75,7 @@ class World:
         # filled once the tree exists; kernels may run only after that.
         self.arena = FieldArena()
         with self.arena:
-            self._allocate(scene, width, height)
+            self._allocate(scene, width, height, attributes)
         self.arena.release_with(self)
         # How the particles' lifecycle and motion are launched: decided here, once, for this arch.
         self.particles = ParticleFrame(self.lifecycle, self.free_motion, frame_path, arch)
@@ -94,9 +95,9 @@ class World:
     def peak_alive(self, value: int) -> None:
         self.pool.counters[int(Counter.PEAK_ALIVE)] = int(value)
 
-    def _allocate(self, scene: Scene, width: int, height: int) -> None:
+    def _allocate(self, scene: Scene, width: int, height: int, extra: tuple[str, ...]) -> None:
         """Declare every field and compile every stage's functions (no kernel runs here)."""
-        attributes = plan_attributes(scene)
+        attributes = plan_attributes(scene, extra)
         custom = plan_custom_attributes(scene)
         self.pool = ParticlePool(scene.capacity, attributes, trail_count(scene), custom)
         self.seed = fields.scalar(ti.u32)
@@ -310,10 +311,14 @@ def _with_attributes(kind, extra: dict):
 
 
 def build(scene: Scene, width: int = 640, height: int = 360, seed: int | None = None,
-          integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO) -> World:
+          integrator: str = DEFAULT_INTEGRATOR, frame_path: FramePath = FramePath.AUTO,
+          attributes: tuple[str, ...] = ()) -> World:
     """Allocate and compile ``scene`` for images of ``width`` × ``height``; ``ti.init`` first.
 
     ``frame_path`` forces how the particles' frame is launched (:class:`engine.sim.frame.FramePath`;
-    the default picks by backend and pool size); every path gives the same frames.
+    the default picks by backend and pool size); every path gives the same frames. ``attributes``
+    names built-in attributes (:data:`engine.sim.pool.CATALOG`) to allocate even where the scene
+    needs none: a reader of the pool's state such as the USD cache asks for ``serial``; they change
+    no frame.
     """
-    return World(scene, width, height, seed, integrator, frame_path)
+    return World(scene, width, height, seed, integrator, frame_path, attributes)
