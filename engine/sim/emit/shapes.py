@@ -20,6 +20,7 @@ from engine.errors import EmberError
 from engine.sim import fields
 from engine.sim.distributions import basis_of, cap_direction_in_frame
 from engine.sim.emit.obj import load_obj
+from engine.sim.emit.usd_mesh import load_usd_mesh
 from engine.sim.rng import StreamAllocator, uniform01
 
 vec3 = ti.math.vec3
@@ -211,6 +212,19 @@ class MeshSurface(StillShape):
             return cls(mesh.vertices * scale + offset, mesh.triangles)
         except EmberError as error:
             raise EmberError(f"{path}: {error}") from None
+
+    @classmethod
+    def from_usd(cls, path, prim: str, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> "MeshSurface":
+        """The mesh of the ``UsdGeomMesh`` at ``prim`` (``"/root/torus"``) in the USD file at ``path``
+        (``.usd``, ``.usda``, ``.usdc``; see :mod:`engine.sim.emit.usd_mesh`), in world space and
+        metres, Y up, its positions times ``scale`` plus ``offset`` [m]. Needs ``usd-core``."""
+        mesh = load_usd_mesh(path, prim)
+        scale = checks.positive("MeshSurface.from_usd scale", scale)
+        offset = np.asarray(checks.vec3("MeshSurface.from_usd offset", offset))
+        try:
+            return cls(mesh.vertices * scale + offset, mesh.triangles)
+        except EmberError as error:
+            raise EmberError(f"{path}:{prim}: {error}") from None
 
     def triangle_areas(self) -> np.ndarray:
         """(T,) float64, m²."""
