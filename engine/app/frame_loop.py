@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,7 +89,8 @@ class Progress:
 
 def render_sequence(world: World, frames: int, directory: Path | None, progress: bool = True,
                     checkpoint_every: int | None = None, stop=None, output=None,
-                    transparent: bool = False, profile: str | None = None) -> RenderSummary:
+                    transparent: bool = False, profile: str | None = None, recorders=(),
+                    images: bool = True, checkpoint_extra: dict | None = None) -> RenderSummary:
     """Step and render ``frames`` frames of ``world`` into ``output`` (default: ``directory/frame_NNNN.png``).
 
     Frames are numbered from ``world.frame``: 0 for a new world, the
@@ -113,6 +115,17 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
             time each stage of every frame with ``world.clock`` into
             ``summary.profile``; ``"kernels"`` also clears Taichi's kernel
             profiler after the first frame, so its table leaves compiling out.
+        recorders: objects that keep the simulation's state rather than the
+            image (:class:`engine.outputs.usd_cache.UsdCache`): each is
+            entered with the output, called ``record(world, index)`` after
+            every frame's step, ``checkpoint(frames)`` before a checkpoint is
+            saved (so its file is never behind the checkpoint), left when the
+            render ends (with the exception, if one ends it) and asked for a
+            ``report()`` line.
+        images: ``False`` renders no image at all (``--no-frames``): the
+            frames are only simulated, for the recorders.
+        checkpoint_extra: more settings for each checkpoint's header, for a
+            resumed render to take up (the recorders' files).
     """
     if directory is not None:
         directory = Path(directory)
@@ -126,17 +139,23 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
     clock = world.clock
     clock.enabled = profile is not None
     start = time.perf_counter()
-    with output as writer:
+    with output as writer, ExitStack() as recording:
+        for recorder in recorders:
+            recording.enter_context(recorder)
         for index in range(first, first + frames):
             with clock.frame():
                 t0 = time.perf_counter()
                 world.step()
                 ti.sync()
                 t1 = time.perf_counter()
-                image = render()
+                if images:
+                    image = render()
                 t2 = time.perf_counter()
-                with clock.stage("write: hand-off to the writer"):
-                    writer.put(index, image)
+                if images:
+                    with clock.stage("write: hand-off to the writer"):
+                        writer.put(index, image)
+                for recorder in recorders:  # rendering reads the state and changes none of it
+                    recorder.record(world, index)
                 summary.frames += 1
                 summary.simulate_ms.add(1e3 * (t1 - t0))
                 summary.render_ms.add(1e3 * (t2 - t1))
@@ -149,10 +168,12 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
                 stopping = stop is not None and stop.requested
                 if checkpoint_every and ((index + 1) % checkpoint_every == 0 or stopping):
                     writer.flush()  # the checkpoint must never be ahead of the frames on disk
+                    for recorder in recorders:
+                        recorder.checkpoint(index + 1)
                     summary.checkpoint_path = checkpoint.save(
                         world, directory / checkpoint.CHECKPOINT_NAME,
                         extra={"checkpoint_every": checkpoint_every, "frames": first + frames,
-                               "transparent": transparent})
+                               "transparent": transparent, **(checkpoint_extra or {})})
                     summary.checkpoint_frame = index + 1
             if profile == "kernels" and index == first:
                 ti.profiler.clear_kernel_profiler_info()  # the first frame's launches compile
@@ -162,10 +183,10 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
     if bar:
         bar.close()
     summary.wall_seconds = time.perf_counter() - start
-    return _summarise(summary, world, writer, profile is not None)
+    return _summarise(summary, world, writer, profile is not None, recorders)
 
 
-def _summarise(summary: RenderSummary, world: World, writer, profiled: bool) -> RenderSummary:
+def _summarise(summary: RenderSummary, world: World, writer, profiled: bool, recorders=()) -> RenderSummary:
     """Fill in what a summary learns once the frames are written: profile, health, counts, outputs."""
     if profiled:
         world.clock.enabled = False
@@ -174,5 +195,5 @@ def _summarise(summary: RenderSummary, world: World, writer, profiled: bool) -> 
     summary.health.sample(world)
     summary.stats = world.stats()
     reports = writer.report()
-    summary.outputs = reports if isinstance(reports, list) else [reports]
+    summary.outputs = (reports if isinstance(reports, list) else [reports]) + [r.report() for r in recorders]
     return summary
