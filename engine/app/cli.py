@@ -126,6 +126,18 @@ def _add_render(commands) -> None:
                         help="save the simulation state every K frames (OUT/checkpoint.npz)")
     parser.add_argument("--resume", action="store_true",
                         help="continue from the checkpoint in the output folder, with the same options")
+    _add_cache_options(parser)
+
+
+def _add_cache_options(parser) -> None:
+    parser.add_argument("--cache", choices=list(render_job.CACHES),
+                        help="also write the simulation, every frame, for other tools: usd writes one USD stage "
+                             "(OUT/PRESET.usdc, or shot.usdc beside shot.gif) of particles as points, networks "
+                             "as meshes and curves, props and the camera (needs pip install 'ember[pipeline]')")
+    parser.add_argument("--cache-format", choices=list(render_job.CACHE_FORMATS),
+                        help="usdc (binary, the default) or usda (text) for --cache usd")
+    parser.add_argument("--no-frames", action="store_true",
+                        help="render no images: only simulate and write the --cache")
 
 
 def _add_preview(commands) -> None:

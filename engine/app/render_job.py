@@ -39,6 +39,8 @@ from engine.build.preflight import check_memory, check_scene_memory
 from engine.build.prepare import prepared_scene
 from engine.build.world import build
 from engine.errors import EffectError, EmberError, raise_all
+from engine.outputs import usd_cache
+from engine.outputs.pipeline import require
 from engine.outputs.png import existing_frames, frame_index, frame_path, remove_frames, remove_partial_files
 from engine.outputs.video import check_available
 from engine.scene.params import collect_overrides, scene_digest
@@ -48,6 +50,9 @@ from engine.scene.spec import Scene
 MAX_FPS = 1000.0
 #: Image size when ``--size`` is not given (and there is no checkpoint to take it from).
 DEFAULT_SIZE = "1280x720"
+#: What ``--cache`` writes beside the frames, and the file formats of ``--cache-format`` (the first the default).
+CACHES = ("usd",)
+CACHE_FORMATS = usd_cache.CACHE_FORMATS
 
 
 @dataclass
@@ -71,6 +76,8 @@ class RenderJob:
     sheet: Path | None = None  # where the contact sheet goes, if one is asked for
     transparent: bool = False  # RGBA frames without the background
     profile: str | None = None  # a value of engine.app.profile.PROFILES: print the time of each stage
+    cache: Path | None = None  # the USD cache file, if --cache usd
+    images: bool = True  # False: --no-frames, simulate for the cache only
 
 
 def requested_fps(args) -> float | None:
@@ -206,17 +213,66 @@ def _format_problems(args, name: str, frames: int, width: int | None, height: in
     return problems
 
 
-def _resume_problems(header: dict, expected: dict, frames: int, out: Path) -> list[str]:
+def _resume_problems(header: dict, expected: dict, frames: int, out: Path, images: bool = True) -> list[str]:
     problems = checkpoint.mismatches(header["settings"], expected)
     at = header["frame"]
     if at > frames:
         problems.append(f"the checkpoint is after frame {at - 1}, past the {frames} frames asked for")
+    if not images:
+        return problems
     on_disk = {frame_index(p) for p in existing_frames(out)}
     missing = [i for i in range(at) if i not in on_disk]
     if missing:
         problems.append(f"cannot resume: {frame_path(out, missing[0]).name} is missing "
                         f"({len(missing)} of the {at} frames before the checkpoint); render again with --overwrite")
     return problems
+
+
+def _cache_choice(args, name: str, out: Path, header: dict | None, scene_name: str):
+    """The cache a command line asks for: (its file or None, whether frames are rendered, problems).
+
+    On ``--resume`` the interrupted render's ``--cache``, ``--cache-format`` and ``--no-frames``
+    carry over (its checkpoint holds them), and a resumed cache must exist and reach the checkpoint.
+    """
+    cache, cache_format = getattr(args, "cache", None), getattr(args, "cache_format", None)
+    no_frames = bool(getattr(args, "no_frames", False))
+    problems = []
+    if header:
+        extra = header.get("extra", {})
+        if cache and not extra.get("cache"):
+            problems.append("the render before the checkpoint kept no cache; resume without --cache")
+        if cache_format and extra.get("cache") and cache_format != extra.get("cache_format"):
+            problems.append(f"the cache before the checkpoint is {extra.get('cache_format')}; resume without "
+                            "--cache-format")
+        if no_frames and not extra.get("no_frames"):
+            problems.append("the render before the checkpoint rendered frames; resume without --no-frames")
+        cache, cache_format = extra.get("cache"), extra.get("cache_format")
+        no_frames = bool(extra.get("no_frames", False))
+    if cache_format and not cache:
+        problems.append("--cache-format chooses the file of --cache; add --cache usd")
+    if no_frames:
+        if not cache:
+            problems.append("--no-frames renders no images and writes only the cache; add --cache usd")
+        for flag, given in (("--contact-sheet", getattr(args, "contact_sheet", False)),
+                            ("--transparent", getattr(args, "transparent", False))):
+            if given:
+                problems.append(f"--no-frames renders no images, so {flag} has nothing to draw on; leave one out")
+        if name != "png":
+            problems.append(f"--no-frames renders no images, so there is no {name} file to write; leave out "
+                            "--format and name a folder with --out")
+    if not cache:
+        return None, not no_frames, problems
+    try:
+        require("usd", "--cache usd")
+    except EmberError as error:
+        return None, not no_frames, problems + [str(error)]
+    path = usd_cache.cache_path(out, outputs.FORMATS[name].suffix is None, scene_name,
+                                cache_format or CACHE_FORMATS[0])
+    if header:
+        problems += usd_cache.resume_problems(path, scene_name, header["frame"])
+    elif path.exists() and not args.overwrite and not args.resume:
+        problems.append(f"cache file {path} already exists; pass --overwrite to replace it, or choose another --out")
+    return path, not no_frames, problems
 
 
 def _destination(args, scene_name: str):
@@ -289,12 +345,14 @@ def prepare(args) -> RenderJob:
             problems.append("the frames before the checkpoint have a background; resume without --transparent")
         transparent = bool(extra.get("transparent", False))
     problems += _format_problems(args, name, frames, width, height, scene.fps, transparent)
+    cache, images, found = _cache_choice(args, name, out, header, scene.name)
+    problems += found
     if header and width is not None:
         expected = {"scene": scene_digest(scene), "width": width, "height": height,
                     "seed": seed if seed is not None else scene.seed}
         if integrator:
             expected["integrator"] = integrator
-        problems += _resume_problems(header, expected, frames, out)
+        problems += _resume_problems(header, expected, frames, out, images)
     if width is not None and args.arch == "cpu":
         try:
             check_scene_memory(scene, width, height, "cpu", integrator)
@@ -305,7 +363,8 @@ def prepare(args) -> RenderJob:
                      arch=args.arch, threads=args.threads, progress=not args.quiet,
                      checkpoint_every=checkpoint_every, overwrite=args.overwrite,
                      resume_from=out / checkpoint.CHECKPOINT_NAME if args.resume else None, integrator=integrator,
-                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None))
+                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None),
+                     cache=cache, images=images)
 
 
 def _preload_sheet(sheet, out: Path, before: int) -> None:
@@ -316,10 +375,22 @@ def _preload_sheet(sheet, out: Path, before: int) -> None:
                 sheet.preload(index, np.asarray(image))
 
 
+def _recorders(job: RenderJob, world, sequence: bool) -> tuple[list, dict]:
+    """The cache to record into (none without ``--cache``), and what a checkpoint keeps of it."""
+    if job.cache is None:
+        return [], {}
+    if job.resume_from is None and sequence and job.overwrite:
+        job.cache.unlink(missing_ok=True)  # deleted with the frames it went with
+    recorder = usd_cache.UsdCache(job.cache, resume_at=world.frame if job.resume_from is not None else None)
+    return [recorder], {"cache": "usd", "cache_format": job.cache.suffix[1:], "no_frames": not job.images}
+
+
 def execute(job: RenderJob) -> int:
     """Build, resume or clear, render and report; the exit code (130 or 143 when a signal stopped it)."""
     backend = runtime.init(job.arch, threads=job.threads, kernel_profiler=job.profile == "kernels")
     options = {"integrator": job.integrator} if job.integrator else {}
+    if job.cache is not None:
+        options["attributes"] = usd_cache.NEEDED_ATTRIBUTES
     world = build(job.scene, job.width, job.height, seed=job.seed, **options)
     out = job.out
     sequence = outputs.FORMATS[job.format].suffix is None
@@ -339,7 +410,10 @@ def execute(job: RenderJob) -> int:
         kind = "" if sequence else f" as {job.format}"
         print(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
               f"{what}{kind}")
-    main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame)
+    recorders, recorded = _recorders(job, world, sequence)
+    main = None
+    if job.images:
+        main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame)
     sheet = None
     if job.sheet is not None:
         sheet = outputs.ContactSheet(job.sheet, job.frames, job.scene.fps)
@@ -350,7 +424,8 @@ def execute(job: RenderJob) -> int:
             summary = render_sequence(world, job.frames - world.frame, out if sequence else None,
                                       progress=job.progress, checkpoint_every=job.checkpoint_every, stop=stop,
                                       output=outputs.Outputs(main, sheet), transparent=job.transparent,
-                                      profile=job.profile)
+                                      profile=job.profile, recorders=recorders, images=job.images,
+                                      checkpoint_extra=recorded)
         except OSError as error:
             raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
     for line in summary.lines():
