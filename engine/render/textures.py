@@ -22,6 +22,7 @@ from PIL import Image, UnidentifiedImageError
 
 from engine import checks
 from engine.errors import EmberError
+from engine.render.atlas_layout import ALPHA_MODES, read_atlas_json
 
 #: Texels along each side of a layer: a sprite up to 64 px in radius is
 #: never magnified beyond a texel per pixel (larger ones, bilinearly).
@@ -86,12 +87,21 @@ class Texture:
 class Flipbook:
     """An animated sprite: an atlas of ``columns`` × ``rows`` frames read left to right, top to bottom.
 
+    :meth:`from_atlas` reads one that ``ember render --format atlas`` baked,
+    with its grid, frame count, frame rate, gutter and alpha mode from the
+    JSON beside it.
+
     Attributes:
         path: the atlas image.
         frames: how many cells hold frames (default all).
         fps: frames per second of age, looping; ``None`` plays the frames
             once over the particle's life.
         blend: cross-fade between neighbouring frames (smoother motion).
+        padding: clear gutter on each side of every cell [px], left out of
+            the frame: only the cell's inside is read.
+        alpha: ``"straight"`` (as PNGs store it) or ``"premultiplied"``
+            (colour premultiplied in linear light, then sRGB-encoded, as
+            :mod:`engine.render.atlas_layout` describes).
     """
 
     path: str
@@ -100,6 +110,8 @@ class Flipbook:
     frames: int | None = None
     fps: float | None = None
     blend: bool = True
+    padding: int = 0
+    alpha: str = "straight"
 
     def __post_init__(self):
         object.__setattr__(self, "path", os.fspath(self.path))
@@ -110,10 +122,28 @@ class Flipbook:
         if self.fps is not None:
             checks.positive("Flipbook.fps", self.fps)
         checks.boolean("Flipbook.blend", self.blend)
+        checks.count("Flipbook.padding", self.padding, minimum=0)
+        if self.alpha not in ALPHA_MODES:
+            raise EmberError(f"Flipbook.alpha must be one of {', '.join(map(repr, ALPHA_MODES))}, got {self.alpha!r}")
         image = _open_rgba("Flipbook", self.path)
-        if image.shape[0] < 2 * self.rows or image.shape[1] < 2 * self.columns:
+        inner = 2 + 2 * self.padding  # a frame of at least 2 x 2 pixels inside each cell's gutter
+        if image.shape[0] < inner * self.rows or image.shape[1] < inner * self.columns:
+            gutter = f" with a {self.padding} px gutter" if self.padding else ""
             raise EmberError(f"Flipbook {self.path!r} ({image.shape[1]} x {image.shape[0]} px) is too small "
-                             f"for {self.columns} x {self.rows} frames")
+                             f"for {self.columns} x {self.rows} frames{gutter}")
+
+    @classmethod
+    def from_atlas(cls, path, over_life: bool = False, blend: bool = True) -> "Flipbook":
+        """The flipbook ``ember render --format atlas`` baked, from the JSON at ``path`` beside its PNG.
+
+        The grid, frame count, gutter and alpha mode are the JSON's. The
+        frames play at the rate they were baked at (the JSON's ``fps``),
+        looping, so a sprite of age t shows the bake at time t; with
+        ``over_life`` they play once over the particle's life instead.
+        """
+        layout, image = read_atlas_json(os.fspath(path))
+        return cls(str(image), columns=layout.columns, rows=layout.rows, frames=layout.frames,
+                   fps=None if over_life else layout.fps, blend=blend, padding=layout.padding, alpha=layout.alpha)
 
     @property
     def frame_count(self) -> int:
@@ -122,12 +152,23 @@ class Flipbook:
     def layers(self) -> np.ndarray:
         """(frames, S, S, 4) float32 premultiplied RGBA, in playing order."""
         image = _open_rgba("Flipbook", self.path)
+        if self.alpha == "premultiplied":
+            image = _unpremultiplied(image)
         cell_h, cell_w = image.shape[0] // self.rows, image.shape[1] // self.columns
+        p = self.padding
         cells = []
         for k in range(self.frame_count):
             r, c = divmod(k, self.columns)
-            cells.append(_to_layer(image[r * cell_h:(r + 1) * cell_h, c * cell_w:(c + 1) * cell_w]))
+            cells.append(_to_layer(image[r * cell_h + p:(r + 1) * cell_h - p, c * cell_w + p:(c + 1) * cell_w - p]))
         return np.stack(cells)
+
+
+def _unpremultiplied(rgba: np.ndarray) -> np.ndarray:
+    """Straight linear RGBA (h, w, 4) float32 of premultiplied linear RGBA; black where alpha is 0."""
+    straight = rgba.copy()
+    alpha = rgba[..., 3:4]
+    straight[..., :3] = np.where(alpha > 0.0, rgba[..., :3] / np.maximum(alpha, 1e-12), 0.0)
+    return straight
 
 
 def _grid() -> tuple[np.ndarray, np.ndarray]:

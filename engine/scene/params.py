@@ -79,7 +79,7 @@ UNITS: dict[str, str] = {
     "Stripes.count": "bands", "squares": "per uv unit",
     "soft": "m", "Bloom.threshold": "linear light", "Bloom.strength": "× light above", "Bloom.radius": "× height",
     "Orbit.radius": "m", "Orbit.height": "m", "Orbit.period": "s", "Orbit.phase": "deg",
-    "Flipbook.fps": "frames/s", "thickness": "m",
+    "Flipbook.fps": "frames/s", "Flipbook.padding": "px", "thickness": "m",
     "Vortex.strength": "m/s as air, m/s² as force", "CurlNoise.strength": "m/s as air, m/s² as force",
     "CurlNoise.scale": "m", "CurlNoise.speed": "m/s", "Vortex.inflow": "m/s as air, m/s² as force",
     "Vortex.updraft": "m/s as air, m/s² as force", "Vortex.flare": "m per m of height",
