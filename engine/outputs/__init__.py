@@ -1,4 +1,4 @@
-"""Where rendered frames go: a PNG sequence, an animated GIF, WebP or APNG, an MP4, a contact sheet.
+"""Where rendered frames go: a PNG sequence, an animated GIF, WebP or APNG, an MP4, a contact sheet, a flipbook atlas.
 
 Every output is a sink with ``put(index, image)``, ``flush()``, ``report()``
 and a ``with`` block (:mod:`engine.outputs.sink`); the frame loop
@@ -13,7 +13,10 @@ from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
+from engine.build.checkpoint import CHECKPOINT_NAME
+from engine.outputs import atlas
 from engine.outputs.animated import GIF_MAX_FPS, MAX_HELD_BYTES, PillowAnimation, frame_durations, held_bytes
+from engine.outputs.atlas import FlipbookAtlas
 from engine.outputs.sequence import PngSequence
 from engine.outputs.sheet import ContactSheet, chosen_frames
 from engine.outputs.sink import FrameSink, partial_path
@@ -30,6 +33,8 @@ class OutputFormat:
     holds_frames: bool  # keeps every frame in memory until the render ends
     resumable: bool  # a render into it can continue from a checkpoint
     description: str
+    by_suffix: bool = True  # chosen by the suffix of --out when --format is not given
+    tag: str = ""  # added to the scene's name in the default file name: renders/fireworks_atlas.png
 
 
 FORMATS = {f.name: f for f in (
@@ -38,10 +43,12 @@ FORMATS = {f.name: f for f in (
     OutputFormat("webp", ".webp", True, True, False, "animated WebP, lossy at quality 90"),
     OutputFormat("apng", ".apng", True, True, False, "animated PNG, lossless"),
     OutputFormat("mp4", ".mp4", False, False, False, "H.264 video (needs pip install 'ember[video]')"),
+    OutputFormat("atlas", ".png", True, False, True, "a flipbook atlas of the frames in one PNG, and a JSON",
+                 by_suffix=False, tag="_atlas"),
 )}
 
 #: Format by file suffix, for ``--out shot.gif`` without ``--format``.
-SUFFIXES = {f.suffix: f.name for f in FORMATS.values() if f.suffix}
+SUFFIXES = {f.suffix: f.name for f in FORMATS.values() if f.suffix and f.by_suffix}
 
 #: The contact sheet of a PNG sequence, inside its folder.
 SHEET_NAME = "contact_sheet.png"
@@ -51,6 +58,12 @@ def sheet_path(name: str, out: Path) -> Path:
     """Where ``--contact-sheet`` goes: ``OUT/contact_sheet.png`` for a sequence, else ``shot.sheet.png``
     beside ``shot.gif``."""
     return out / SHEET_NAME if FORMATS[name].suffix is None else out.with_name(out.stem + ".sheet.png")
+
+
+def checkpoint_path(name: str, out: Path) -> Path:
+    """Where the checkpoints of a render in format ``name`` go: ``OUT/checkpoint.npz`` for a sequence,
+    ``NAME.checkpoint.npz`` beside an atlas ``NAME.png``."""
+    return out / CHECKPOINT_NAME if FORMATS[name].suffix is None else atlas.checkpoint_path(out)
 
 
 def open_output(name: str, out: Path, fps: float, width: int, height: int, planned: int):
@@ -98,4 +111,5 @@ class Outputs:
 
 __all__ = ["FORMATS", "GIF_MAX_FPS", "MAX_HELD_BYTES", "SHEET_NAME", "SUFFIXES", "ContactSheet", "FrameSink",
            "Mp4Video", "OutputFormat", "Outputs", "PillowAnimation", "PngSequence", "chosen_frames",
-           "frame_durations", "held_bytes", "open_output", "partial_path", "sheet_path"]
+           "frame_durations", "held_bytes", "open_output", "partial_path", "sheet_path",
+           "FlipbookAtlas", "checkpoint_path"]
