@@ -20,6 +20,8 @@ from engine.app.runtime import ARCHES
 from engine.app.skeleton import write_skeleton
 from engine.build.world import build
 from engine.errors import EmberError
+from engine.outputs.atlas import DEFAULT_MAX_SIDE
+from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING
 from engine.report import write_report
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -107,9 +109,10 @@ def _add_render(commands) -> None:
     parser.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
     parser.add_argument("--out", help="output folder of a PNG sequence (default renders/PRESET), or the file of an "
                                       "animation (default renders/PRESET.gif, .webp, .apng or .mp4)")
-    parser.add_argument("--format", choices=["png", "gif", "webp", "apng", "mp4"],
+    parser.add_argument("--format", choices=["png", "gif", "webp", "apng", "mp4", "atlas"],
                         help="png (a folder of frames, the default), gif, webp, apng or mp4; "
-                             "without it, taken from the suffix of --out")
+                             "without it, taken from the suffix of --out; atlas: a flipbook texture "
+                             "(renders/PRESET_atlas.png and .json)")
     parser.add_argument("--contact-sheet", action="store_true",
                         help="also write a contact sheet of 12 evenly spaced frames "
                              "(OUT/contact_sheet.png, or NAME.sheet.png beside NAME.gif)")
@@ -126,6 +129,24 @@ def _add_render(commands) -> None:
                         help="save the simulation state every K frames (OUT/checkpoint.npz)")
     parser.add_argument("--resume", action="store_true",
                         help="continue from the checkpoint in the output folder, with the same options")
+    _add_atlas_options(parser)
+
+
+def _add_atlas_options(parser) -> None:
+    """The options of ``--format atlas`` (engine.app.atlas_job); each is refused with any other format."""
+    parser.add_argument("--atlas-frames", type=int, metavar="K",
+                        help="keep every K-th frame in the atlas (default 1: all); it plays at fps / K")
+    parser.add_argument("--atlas-grid", metavar="CxR",
+                        help="columns x rows of cells (default: the smallest near-square grid that holds the frames)")
+    parser.add_argument("--atlas-cell", metavar="WxH",
+                        help="pixels of a frame in its cell (default: the render's size, shrunk so the atlas "
+                             f"is at most {DEFAULT_MAX_SIDE} px on each side)")
+    parser.add_argument("--atlas-alpha", choices=list(ALPHA_MODES),
+                        help="straight (default; as PNGs store it and alpha-blended particle materials expect) "
+                             "or premultiplied (in linear light; for premultiplied or additive blending)")
+    parser.add_argument("--atlas-padding", type=int, metavar="P",
+                        help=f"clear pixels on each side of every cell, so mipmaps do not bleed (default "
+                             f"{DEFAULT_PADDING}: clean down to mip level 3, a cell / 8)")
 
 
 def _add_preview(commands) -> None:

@@ -88,7 +88,8 @@ class Progress:
 
 def render_sequence(world: World, frames: int, directory: Path | None, progress: bool = True,
                     checkpoint_every: int | None = None, stop=None, output=None,
-                    transparent: bool = False, profile: str | None = None) -> RenderSummary:
+                    transparent: bool = False, profile: str | None = None,
+                    checkpoint_path: Path | None = None) -> RenderSummary:
     """Step and render ``frames`` frames of ``world`` into ``output`` (default: ``directory/frame_NNNN.png``).
 
     Frames are numbered from ``world.frame``: 0 for a new world, the
@@ -113,6 +114,8 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
             time each stage of every frame with ``world.clock`` into
             ``summary.profile``; ``"kernels"`` also clears Taichi's kernel
             profiler after the first frame, so its table leaves compiling out.
+        checkpoint_path: where checkpoints go instead of ``directory/checkpoint.npz``
+            (beside a flipbook atlas, which is one file).
     """
     if directory is not None:
         directory = Path(directory)
@@ -150,7 +153,7 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
                 if checkpoint_every and ((index + 1) % checkpoint_every == 0 or stopping):
                     writer.flush()  # the checkpoint must never be ahead of the frames on disk
                     summary.checkpoint_path = checkpoint.save(
-                        world, directory / checkpoint.CHECKPOINT_NAME,
+                        world, checkpoint_path or directory / checkpoint.CHECKPOINT_NAME,
                         extra={"checkpoint_every": checkpoint_every, "frames": first + frames,
                                "transparent": transparent})
                     summary.checkpoint_frame = index + 1

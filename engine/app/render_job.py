@@ -15,6 +15,9 @@ The output format is ``--format``, else the suffix of ``--out``
 sequence. An animation is one file: an existing one is replaced only with
 ``--overwrite`` (atomically, when the new one is complete); it cannot be
 resumed, so ``--resume`` and ``--checkpoint-every`` are refused for it.
+A flipbook atlas (``--format atlas``, :mod:`engine.app.atlas_job`) is one
+file too, but keeps its checkpoint and the cells baked so far beside it,
+and resumes.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 from PIL import Image
 
 from engine import checks, outputs
-from engine.app import runtime
+from engine.app import atlas_job, runtime
 from engine.app.discovery import load_scene
 from engine.app.frame_loop import render_sequence
 from engine.app.interrupts import GracefulStop
@@ -41,6 +44,7 @@ from engine.build.world import build
 from engine.errors import EffectError, EmberError, raise_all
 from engine.outputs.png import existing_frames, frame_index, frame_path, remove_frames, remove_partial_files
 from engine.outputs.video import check_available
+from engine.render.atlas_layout import AtlasLayout
 from engine.scene.params import collect_overrides, scene_digest
 from engine.scene.spec import Scene
 
@@ -71,6 +75,7 @@ class RenderJob:
     sheet: Path | None = None  # where the contact sheet goes, if one is asked for
     transparent: bool = False  # RGBA frames without the background
     profile: str | None = None  # a value of engine.app.profile.PROFILES: print the time of each stage
+    atlas: AtlasLayout | None = None  # the layout of a --format atlas bake
 
 
 def requested_fps(args) -> float | None:
@@ -138,10 +143,10 @@ def _output_choice(args, scene_name: str) -> tuple[str, Path, list[str]]:
         name = outputs.SUFFIXES.get(suffix, "png")
         if suffix == ".png":
             problems.append(f"--out {out} ends in .png, but a PNG sequence goes into a folder; name a folder, "
-                            "or add --format apng for one animated PNG")
+                            "or add --format apng for one animated PNG (or --format atlas for a flipbook texture)")
     spec = outputs.FORMATS[name]
     if out is None:
-        out = Path("renders") / (scene_name + (spec.suffix or ""))
+        out = Path("renders") / (scene_name + spec.tag + (spec.suffix or ""))
     elif suffix in outputs.SUFFIXES and outputs.SUFFIXES[suffix] != name:
         problems.append(f"--out {out} has the suffix of {outputs.SUFFIXES[suffix]}, but --format is {name}")
     elif spec.suffix and not suffix and not out.is_dir():
@@ -206,11 +211,13 @@ def _format_problems(args, name: str, frames: int, width: int | None, height: in
     return problems
 
 
-def _resume_problems(header: dict, expected: dict, frames: int, out: Path) -> list[str]:
+def _resume_problems(header: dict, expected: dict, frames: int, out: Path, sequence: bool = True) -> list[str]:
     problems = checkpoint.mismatches(header["settings"], expected)
     at = header["frame"]
     if at > frames:
         problems.append(f"the checkpoint is after frame {at - 1}, past the {frames} frames asked for")
+    if not sequence:
+        return problems
     on_disk = {frame_index(p) for p in existing_frames(out)}
     missing = [i for i in range(at) if i not in on_disk]
     if missing:
@@ -230,16 +237,18 @@ def _destination(args, scene_name: str):
     if sequence:
         folder = [] if contradictory else _folder_problems(out, args.overwrite, args.resume)
     else:
-        folder = _file_problems(name, out, args.overwrite)
+        folder = _file_problems(name, out, args.overwrite or args.resume)  # a resumed atlas replaces itself
+        if name == "atlas" and not folder and not contradictory:
+            folder = atlas_job.destination_problems(out, args.overwrite, args.resume)
     problems += folder
     sheet = outputs.sheet_path(name, out) if getattr(args, "contact_sheet", False) else None
     if sheet is not None and sheet.exists() and not (args.overwrite or args.resume):
         problems.append(f"contact sheet {sheet} already exists; pass --overwrite to replace it, or choose "
                         "another --out")
     header = None
-    if args.resume and sequence and not contradictory and not folder:
+    if args.resume and outputs.FORMATS[name].resumable and not contradictory and not folder:
         try:
-            header = checkpoint.read_header(out / checkpoint.CHECKPOINT_NAME)
+            header = checkpoint.read_header(outputs.checkpoint_path(name, out))
         except EmberError as error:
             problems.append(str(error))
     return name, out, sheet, header, problems
@@ -288,13 +297,16 @@ def prepare(args) -> RenderJob:
         if transparent and not extra.get("transparent", False):
             problems.append("the frames before the checkpoint have a background; resume without --transparent")
         transparent = bool(extra.get("transparent", False))
+    atlas, found = atlas_job.plan(args, name, out, frames, width, height, scene.fps, scene.name, header)
+    problems += found
+    transparent = transparent or name == "atlas"  # an atlas is of transparent frames
     problems += _format_problems(args, name, frames, width, height, scene.fps, transparent)
     if header and width is not None:
         expected = {"scene": scene_digest(scene), "width": width, "height": height,
                     "seed": seed if seed is not None else scene.seed}
         if integrator:
             expected["integrator"] = integrator
-        problems += _resume_problems(header, expected, frames, out)
+        problems += _resume_problems(header, expected, frames, out, sequence=outputs.FORMATS[name].suffix is None)
     if width is not None and args.arch == "cpu":
         try:
             check_scene_memory(scene, width, height, "cpu", integrator)
@@ -304,8 +316,9 @@ def prepare(args) -> RenderJob:
     return RenderJob(scene=scene, frames=frames, width=width, height=height, seed=seed, out=out,
                      arch=args.arch, threads=args.threads, progress=not args.quiet,
                      checkpoint_every=checkpoint_every, overwrite=args.overwrite,
-                     resume_from=out / checkpoint.CHECKPOINT_NAME if args.resume else None, integrator=integrator,
-                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None))
+                     resume_from=outputs.checkpoint_path(name, out) if args.resume else None, integrator=integrator,
+                     format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None),
+                     atlas=atlas)
 
 
 def _preload_sheet(sheet, out: Path, before: int) -> None:
@@ -326,9 +339,10 @@ def execute(job: RenderJob) -> int:
     what = f"into {out}/" if sequence else f"into {out}"
     if job.resume_from is not None:
         checkpoint.restore(world, job.resume_from)
-        remove_frames(out, first=world.frame)  # re-rendered, identically, from the checkpoint
+        if sequence:
+            remove_frames(out, first=world.frame)  # re-rendered, identically, from the checkpoint
         print(f"resuming {job.scene.name} at frame {world.frame} of {job.frames} at {job.width}x{job.height} "
-              f"on {backend} in {out}/")
+              f"on {backend} in {out}{'/' if sequence else ''}")
     else:
         if sequence and job.overwrite and out.is_dir():
             remove_frames(out)
@@ -336,10 +350,15 @@ def execute(job: RenderJob) -> int:
             (out / outputs.SHEET_NAME).unlink(missing_ok=True)
         elif sequence and out.is_dir():
             remove_partial_files(out)
+        elif job.atlas is not None and job.overwrite:
+            atlas_job.remove_progress(out)
         kind = "" if sequence else f" as {job.format}"
         print(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
               f"{what}{kind}")
-    main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame)
+    if job.atlas is not None:
+        main = atlas_job.open_sink(job.atlas, out, world.frame, job.checkpoint_every)
+    else:
+        main = outputs.open_output(job.format, out, job.scene.fps, job.width, job.height, job.frames - world.frame)
     sheet = None
     if job.sheet is not None:
         sheet = outputs.ContactSheet(job.sheet, job.frames, job.scene.fps)
@@ -350,7 +369,7 @@ def execute(job: RenderJob) -> int:
             summary = render_sequence(world, job.frames - world.frame, out if sequence else None,
                                       progress=job.progress, checkpoint_every=job.checkpoint_every, stop=stop,
                                       output=outputs.Outputs(main, sheet), transparent=job.transparent,
-                                      profile=job.profile)
+                                      profile=job.profile, checkpoint_path=outputs.checkpoint_path(job.format, out))
         except OSError as error:
             raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
     for line in summary.lines():
