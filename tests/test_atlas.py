@@ -2,7 +2,9 @@
 defaults and refusals, an interrupted bake leaves no atlas and resumes byte-identical, and a baked
 explosion plays back as a Flipbook sprite."""
 
+import contextlib
 import dataclasses
+import io
 import json
 
 import numpy as np
@@ -63,11 +65,12 @@ def read_rgba(path):
 
 
 class StopAt:
-    """Stands in for GracefulStop: a second Ctrl-C (KeyboardInterrupt) once ``frames`` frames are rendered."""
+    """Stands in for GracefulStop: once ``frames`` frames are rendered, a second Ctrl-C (KeyboardInterrupt),
+    or with ``graceful`` a first one (stop after this frame)."""
 
-    def __init__(self, frames):
-        self.frames, self.seen = frames, 0
-        self.signal_name, self.exit_code = "", 0
+    def __init__(self, frames, graceful=False):
+        self.frames, self.seen, self.graceful = frames, 0, graceful
+        self.signal_name, self.exit_code = "SIGINT", 130
 
     def __enter__(self):
         return self
@@ -78,9 +81,9 @@ class StopAt:
     @property
     def requested(self):
         self.seen += 1
-        if self.seen >= self.frames:
+        if self.seen >= self.frames and not self.graceful:
             raise KeyboardInterrupt
-        return False
+        return self.seen >= self.frames
 
 
 @pytest.fixture(scope="module")
@@ -96,22 +99,35 @@ def baked(tmp_path_factory):
                               "--out", str(root / "whole" / "boom.png"))
     runs["shrunk"] = render(effect, "--format", "atlas", "--atlas-frames", str(EVERY), "--atlas-cell", "48x48",
                             "--atlas-alpha", "premultiplied", "--out", str(root / "shrunk"))
-    cut = root / "cut" / "boom.png"
+    cut, stopped = root / "cut" / "boom.png", root / "stopped" / "boom.png"
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(render_job, "GracefulStop", lambda: StopAt(7))
         runs["interrupted"] = render(effect, "--format", "atlas", "--atlas-frames", str(EVERY),
                                      "--checkpoint-every", "4", "--out", str(cut))
+        patch.setattr(render_job, "GracefulStop", lambda: StopAt(6, graceful=True))
+        runs["stopped"] = render(effect, "--format", "atlas", "--atlas-frames", str(EVERY),
+                                 "--checkpoint-every", "4", "--out", str(stopped))
+    left_stopped = sorted(p.name for p in stopped.parent.iterdir())
+    runs["resumed after the stop"] = main(["render", str(effect), "--arch", "cpu", "--quiet", "--format", "atlas",
+                                           "--out", str(stopped), "--resume"])
     left = sorted(p.name for p in cut.parent.iterdir())
-    runs["refused"] = render(effect, "--format", "atlas", "--out", str(cut))
+    refusals = {}
+    for name, args in (("again", []), ("other grid", ["--resume", "--atlas-grid", "2x3"])):
+        with contextlib.redirect_stderr(io.StringIO()) as err:
+            runs[name] = main(["render", str(effect), "--arch", "cpu", "--quiet", "--format", "atlas", "--out",
+                               str(cut), *args])
+        refusals[name] = err.getvalue().strip().splitlines()
     runs["resumed"] = main(["render", str(effect), "--arch", "cpu", "--quiet", "--format", "atlas", "--out", str(cut),
                             "--resume"])
     frames = [read_rgba(p) for p in sorted((root / "frames").glob("frame_*.png"))]
-    return {"root": root, "runs": runs, "frames": frames, "left_after_interrupt": left, "cut": cut,
+    return {"root": root, "runs": runs, "frames": frames, "left_after_interrupt": left, "refusals": refusals,
+            "left_after_stop": left_stopped, "cut": cut, "stopped": stopped,
             "whole": root / "whole" / "boom.png", "shrunk": root / "shrunk.png"}
 
 
 def test_every_bake_ran(baked):
-    assert baked["runs"] == {"frames": 0, "straight": 0, "shrunk": 0, "interrupted": 130, "refused": 2, "resumed": 0}
+    assert baked["runs"] == {"frames": 0, "straight": 0, "shrunk": 0, "interrupted": 130, "stopped": 130,
+                             "resumed after the stop": 0, "again": 2, "other grid": 2, "resumed": 0}
     assert len(baked["frames"]) == FRAMES
 
 
@@ -242,10 +258,25 @@ def test_an_interrupted_bake_leaves_no_atlas_and_resumes_byte_identical(baked):
     cut, whole = baked["cut"], baked["whole"]
     # After the KeyboardInterrupt: no atlas, no JSON, no temporary file; the checkpoint after frame 3 and its cells.
     assert baked["left_after_interrupt"] == ["boom.cells.npz", "boom.checkpoint.npz"]
-    assert baked["runs"]["refused"] == 2  # an unfinished bake is not silently started over
+    # An unfinished bake is not silently started over, nor resumed with another layout.
+    assert baked["refusals"]["again"] == [
+        f"error: boom.checkpoint.npz and boom.cells.npz beside {cut} hold an unfinished bake; pass --resume to "
+        "finish it, --overwrite to start again, or choose another --out"]
+    assert baked["refusals"]["other grid"] == [
+        "error: the bake being resumed has --atlas-grid 3x2; resume without --atlas-grid or render again with "
+        "--overwrite"]
     assert cut.read_bytes() == whole.read_bytes()
     assert sidecar_path(cut).read_bytes() == sidecar_path(whole).read_bytes()
     assert not partial_path(cut).exists() and not partial_path(sidecar_path(cut)).exists()
+
+
+def test_a_bake_stopped_by_ctrl_c_keeps_its_cells_and_resumes_byte_identical(baked):
+    """A first Ctrl-C after frame 5 saves a checkpoint there (not on a multiple of 4) with the cells of
+    frames 0, 2 and 4, and writes no atlas; --resume re-renders from frame 6 on."""
+    stopped, whole = baked["stopped"], baked["whole"]
+    assert baked["left_after_stop"] == ["boom.cells.npz", "boom.checkpoint.npz"]
+    assert stopped.read_bytes() == whole.read_bytes()
+    assert sidecar_path(stopped).read_bytes() == sidecar_path(whole).read_bytes()
 
 
 def small_layout(frames=4):

@@ -79,16 +79,8 @@ def plan(args, name: str, out: Path, frames: int, width: int | None, height: int
     if getattr(args, "contact_sheet", False):
         problems.append("--contact-sheet is for animations and sequences; an atlas is a sheet of its frames "
                         "already, so leave it out")
-    grid = cell = None
-    for option, example, target in (("atlas_grid", "COLUMNSxROWS, e.g. 4x4", "grid"),
-                                    ("atlas_cell", "WIDTHxHEIGHT in pixels, e.g. 256x256", "cell")):
-        if option in options:
-            try:
-                pair = parse_pair(OPTIONS[option], options[option], example)
-            except EmberError as error:
-                problems.append(str(error))
-                continue
-            grid, cell = (pair, cell) if target == "grid" else (grid, pair)
+    grid = _pair(options, "atlas_grid", "COLUMNSxROWS, e.g. 4x4", problems)
+    cell = _pair(options, "atlas_cell", "WIDTHxHEIGHT in pixels, e.g. 256x256", problems)
     if header is not None:
         return _resumed(out, options, grid, cell, frames, header, problems)
     if width is None or problems:
@@ -97,6 +89,17 @@ def plan(args, name: str, out: Path, frames: int, width: int | None, height: int
                                 cell=cell, padding=options.get("atlas_padding", DEFAULT_PADDING),
                                 alpha=options.get("atlas_alpha", "straight"), scene=scene)
     return layout, problems + found
+
+
+def _pair(options: dict, name: str, example: str, problems: list[str]) -> tuple[int, int] | None:
+    """Option ``name`` parsed as a pair when given and well formed, else None (a problem added if malformed)."""
+    if name not in options:
+        return None
+    try:
+        return parse_pair(OPTIONS[name], options[name], example)
+    except EmberError as error:
+        problems.append(str(error))
+        return None
 
 
 def _resumed(out: Path, options: dict, grid, cell, frames: int, header: dict, problems: list[str]):
@@ -109,9 +112,9 @@ def _resumed(out: Path, options: dict, grid, cell, frames: int, header: dict, pr
     saved = {"atlas_frames": layout.every, "atlas_grid": (layout.columns, layout.rows),
              "atlas_cell": (layout.cell_width, layout.cell_height), "atlas_padding": layout.padding,
              "atlas_alpha": layout.alpha}
-    asked = dict(options, **({"atlas_grid": grid} if grid else {}), **({"atlas_cell": cell} if cell else {}))
+    asked = {**options, "atlas_grid": grid, "atlas_cell": cell}
     for option, value in asked.items():
-        if value != saved[option]:
+        if option in options and value is not None and value != saved[option]:
             shown = "x".join(map(str, saved[option])) if isinstance(saved[option], tuple) else saved[option]
             problems.append(f"the bake being resumed has {OPTIONS[option]} {shown}; resume without "
                             f"{OPTIONS[option]} or render again with --overwrite")

@@ -138,8 +138,9 @@ class Flipbook:
 
         The grid, frame count, gutter and alpha mode are the JSON's. The
         frames play at the rate they were baked at (the JSON's ``fps``),
-        looping, so a sprite of age t shows the bake at time t; with
-        ``over_life`` they play once over the particle's life instead.
+        looping: a sprite of age t shows cell floor(t fps), the bake about
+        t after it began. With ``over_life`` they play once over the
+        particle's life instead.
         """
         layout, image = read_atlas_json(os.fspath(path))
         return cls(str(image), columns=layout.columns, rows=layout.rows, frames=layout.frames,
