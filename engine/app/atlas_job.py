@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from engine.build.preflight import check_memory
 from engine.errors import EmberError
 from engine.outputs.atlas import (
     FlipbookAtlas,
@@ -88,6 +89,12 @@ def plan(args, name: str, out: Path, frames: int, width: int | None, height: int
     layout, found = plan_layout(frames, width, height, fps, every=options.get("atlas_frames", 1), grid=grid,
                                 cell=cell, padding=options.get("atlas_padding", DEFAULT_PADDING),
                                 alpha=options.get("atlas_alpha", "straight"), scene=scene)
+    if layout is not None:
+        try:  # the cells, and the atlas composed of them for the PNG encoder: 4 bytes a pixel each
+            check_memory(2 * 4 * layout.width * layout.height, None,
+                         f"holding a {layout.width}x{layout.height} atlas")
+        except EmberError as error:
+            found.append(str(error))
     return layout, problems + found
 
 
