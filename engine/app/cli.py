@@ -21,6 +21,8 @@ from engine.app.skeleton import write_skeleton
 from engine.build.world import build
 from engine.errors import EmberError
 from engine.outputs import exr
+from engine.outputs.atlas import DEFAULT_MAX_SIDE
+from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING
 from engine.report import write_report
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -108,9 +110,10 @@ def _add_render(commands) -> None:
     parser.add_argument("--frames", type=int, help="number of frames (default: the preset's duration)")
     parser.add_argument("--out", help="output folder of a PNG sequence (default renders/PRESET), or the file of an "
                                       "animation (default renders/PRESET.gif, .webp, .apng or .mp4)")
-    parser.add_argument("--format", choices=["png", "exr", "gif", "webp", "apng", "mp4"],
+    parser.add_argument("--format", choices=["png", "exr", "gif", "webp", "apng", "mp4", "atlas"],
                         help="png (a folder of frames, the default), exr (a folder of scene-linear OpenEXR frames), "
-                             "gif, webp, apng or mp4; without it, taken from the suffix of --out")
+                             "gif, webp, apng or mp4, without it taken from the suffix of --out; atlas: a flipbook "
+                             "texture (renders/PRESET_atlas.png and .json)")
     parser.add_argument("--exr-layers", metavar="LAYERS",
                         help="with --format exr, extra layers beside RGBA, comma-separated: Z (view depth in metres) "
                              "and bloom (the glow as its own layer, left out of RGBA)")
@@ -133,6 +136,7 @@ def _add_render(commands) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="continue from the checkpoint in the output folder, with the same options")
     _add_cache_options(parser)
+    _add_atlas_options(parser)
 
 
 def _add_cache_options(parser) -> None:
@@ -144,6 +148,23 @@ def _add_cache_options(parser) -> None:
                         help="usdc (binary, the default) or usda (text) for --cache usd")
     parser.add_argument("--no-frames", action="store_true",
                         help="render no images: only simulate and write the --cache")
+
+
+def _add_atlas_options(parser) -> None:
+    """The options of ``--format atlas`` (engine.app.atlas_job); each is refused with any other format."""
+    parser.add_argument("--atlas-frames", type=int, metavar="K",
+                        help="keep every K-th frame in the atlas (default 1: all); it plays at fps / K")
+    parser.add_argument("--atlas-grid", metavar="CxR",
+                        help="columns x rows of cells (default: the smallest near-square grid that holds the frames)")
+    parser.add_argument("--atlas-cell", metavar="WxH",
+                        help="pixels of a frame in its cell (default: the render's size, shrunk so the atlas "
+                             f"is at most {DEFAULT_MAX_SIDE} px on each side)")
+    parser.add_argument("--atlas-alpha", choices=list(ALPHA_MODES),
+                        help="straight (default; as PNGs store it and alpha-blended particle materials expect) "
+                             "or premultiplied (in linear light; for premultiplied or additive blending)")
+    parser.add_argument("--atlas-padding", type=int, metavar="P",
+                        help=f"clear pixels on each side of every cell, so mipmaps do not bleed (default "
+                             f"{DEFAULT_PADDING}: clean down to mip level 3, a cell / 8)")
 
 
 def _add_preview(commands) -> None:

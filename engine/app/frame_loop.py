@@ -91,7 +91,8 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
                     checkpoint_every: int | None = None, stop=None, output=None,
                     transparent: bool = False, profile: str | None = None,
                     linear_layers: tuple[str, ...] | None = None, recorders=(),
-                    images: bool = True, checkpoint_extra: dict | None = None) -> RenderSummary:
+                    images: bool = True, checkpoint_extra: dict | None = None,
+                    checkpoint_path: Path | None = None) -> RenderSummary:
     """Step and render ``frames`` frames of ``world`` into ``output`` (default: ``directory/frame_NNNN.png``).
 
     Frames are numbered from ``world.frame``: 0 for a new world, the
@@ -131,6 +132,8 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
             frames are only simulated, for the recorders.
         checkpoint_extra: more settings for each checkpoint's header, for a
             resumed render to take up (the recorders' files).
+        checkpoint_path: where checkpoints go instead of ``directory/checkpoint.npz``
+            (beside a flipbook atlas, which is one file).
     """
     if directory is not None:
         directory = Path(directory)
@@ -183,7 +186,7 @@ def render_sequence(world: World, frames: int, directory: Path | None, progress:
                     for recorder in recorders:
                         recorder.checkpoint(index + 1)
                     summary.checkpoint_path = checkpoint.save(
-                        world, directory / checkpoint.CHECKPOINT_NAME,
+                        world, checkpoint_path or directory / checkpoint.CHECKPOINT_NAME,
                         extra={"checkpoint_every": checkpoint_every, "frames": first + frames,
                                "transparent": transparent, "linear_layers": linear_layers,
                                **(checkpoint_extra or {})})
