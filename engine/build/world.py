@@ -309,11 +309,12 @@ class World:
         clock = self.clock
         with clock.stage("camera"):
             placed = camera_at(camera or self.scene.camera, self.time)
-            if placed != self._view_camera:  # refilling the View costs about 0.3 ms: only when the camera moves
+            moved = placed != self._view_camera
+            if moved:  # refilling the View costs about 0.3 ms: only when the camera moves
                 self._view, self._view_camera = placed.view(self.width, self.height, into=self._view), placed
             view = self._view
         if self.geometry is not None:
-            self.geometry.draw(view, clock)
+            self.geometry.draw(view, clock, moved)
         with clock.stage("sprites (additive)"):
             self.sprites.draw(view)
         if self.translucent is not None:

@@ -22,6 +22,7 @@ layer covers the frame, since those passes write every pixel).
 import numpy as np
 import taichi as ti
 
+from engine.render.view import View
 from engine.sim import fields
 from engine.sim.rng import mix32
 from engine.sim.timing import NO_CLOCK, StageClock
@@ -103,6 +104,7 @@ class Framebuffer:
         self.has_over = over
         self.bloom = None
         self.has_bloom = False
+        self.still_layer = None
         fields.allocate(self, self.layout(width, height, geometry, over))
         if over:
             fields.fill(self.over, np.broadcast_to(np.float32([0, 0, 0, 1]), (height, width, 4)).copy())
@@ -129,6 +131,12 @@ class Framebuffer:
                    (spec("srgb_table", ti.f32), SRGB_TABLE_SIZE + 1),
                    (spec("background_levels", ti.f32, (3,)), height), (spec("tone", ti.f32), TONE_SIZE + 1)]
         return layout
+
+    def attach_still_layer(self, layer) -> None:
+        """Let ``layer`` (a :class:`engine.render.geometry.GeometryRenderer` with a floor) draw what does
+        not move into the backdrop: while ``layer.cached``, the backdrop holds the floor, seen from
+        ``layer.view``, and the resolve draws only the spans ``layer`` marks in ``lit``."""
+        self.still_layer = layer
 
     def attach_bloom(self, bloom) -> None:
         """Add ``bloom`` (a :class:`engine.render.bloom.BloomStage`) to the resolve."""
@@ -225,16 +233,21 @@ class Framebuffer:
             with clock.stage("bloom"):
                 self.bloom.run(exposure)
         with clock.stage("resolve"):
-            frame = self._backdrop_for(bottom, top, exposure, transparent).copy()
-            self._resolve(bottom, top, exposure, int(transparent), frame)
+            still = self.still_layer is not None and self.still_layer.cached and not transparent
+            frame = self._backdrop_for(bottom, top, exposure, transparent, still).copy()
+            self._resolve(bottom, top, exposure, int(transparent), int(still), frame)
             self.frame = frame
 
-    def _backdrop_for(self, bottom, top, exposure: float, transparent: bool) -> np.ndarray:
-        """The image of the background alone, made again only when what it depends on changes."""
-        key = (tuple(float(c) for c in bottom), tuple(float(c) for c in top), float(exposure), bool(transparent))
+    def _backdrop_for(self, bottom, top, exposure: float, transparent: bool, still: bool = False) -> np.ndarray:
+        """The image of the background alone (and, ``still``, of the still layer's floor over it), made
+        again only when what it depends on changes."""
+        key = (tuple(float(c) for c in bottom), tuple(float(c) for c in top), float(exposure), bool(transparent),
+               self.still_layer.still_version if still else None)
         if key != self.backdrop_key:
             self.backdrop = np.empty((self.height, self.width, 4 if transparent else 3), np.uint8)
             self._paint_backdrop(bottom, top, exposure, int(transparent), self.backdrop)
+            if still:
+                self._paint_still(self.still_layer, self.still_layer.view, bottom, top, exposure, self.backdrop)
             self.backdrop_key = key
         return self.backdrop
 
@@ -267,16 +280,40 @@ class Framebuffer:
             self._store(image, y, x, levels, 0.0, transparent)
 
     @ti.kernel
-    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32,
+    def _paint_still(self, layer: ti.template(), view: View, bottom: vec3, top: vec3, exposure: ti.f32,
+                     image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
+        """Draw ``layer``'s floor over the background of an opaque backdrop, each pixel as
+        :meth:`_resolve_pixel` would with nothing else in it."""
+        for y, x in ti.ndrange(self.height, self.width):
+            color, coverage = layer.floor_light(y, x, view)
+            light = vec3(0.0)
+            light += color
+            through = 1.0 - coverage
+            if ti.static(self.has_over):
+                held = ti.math.vec4(0.0, 0.0, 0.0, 1.0)
+                light = held.xyz + held.w * light
+                through *= held.w
+            glow = vec3(0.0)
+            if not (light.max() == 0.0 and through == 1.0 and glow.max() == 0.0):
+                t = 1.0 - (ti.f32(y) + 0.5) / self.height
+                background = bottom + (top - bottom) * t
+                self._store(image, y, x, self._display((light + background * through) * exposure + glow), 1.0, 0)
+
+    @ti.kernel
+    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32, still: ti.i32,
                  image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
         for y, s in ti.ndrange(self.height, self.spans):  # spans in parallel, each span's pixels in order
             begin, end = s * SPAN, ti.min(s * SPAN + SPAN, self.width)
             lit = self.span_lit(y, s)
             # Where no layer but the accumulator exists, a span nothing lit
-            # and no glow reaches is the backdrop already.
+            # and no glow reaches is the backdrop already; so is one where
+            # only the still floor lies (``still``: the backdrop holds it).
             busy = lit
-            if ti.static(self.has_geometry or self.has_over):
+            if ti.static(self.has_over):
                 busy = 1
+            if ti.static(self.has_geometry):
+                if not still:
+                    busy = 1
             if ti.static(self.has_bloom):
                 if self.bloom.glows_within(y, begin, end):
                     busy = 1

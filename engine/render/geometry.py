@@ -165,6 +165,15 @@ class GeometryRenderer:
         self.pixel_raster = Raster(framebuffer.width, framebuffer.height)
         # Each ball's bounding rectangle of samples this frame: x0, y0, x1, y1.
         self.ball_box = fields.vector(4, ti.i32, max(len(self.balls), 1))
+        # The still floor (see draw): which pixels held a primitive last frame, so must get
+        # their floor back once empty; the framebuffer's backdrop holds the rest.
+        self.caches_floor = self.has_floor
+        if self.caches_floor:
+            self.floor_dirty = fields.scalar(ti.u8, (framebuffer.height, framebuffer.width))
+            framebuffer.attach_still_layer(self)
+        self.cached = False  # whether the last draw used the still floor
+        self.still_version = 0  # counts the changes of the still floor's view, for the backdrop
+        self.view = None  # the View of the last draw
 
     @staticmethod
     def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE) -> list:
@@ -177,7 +186,8 @@ class GeometryRenderer:
         return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls) or self.has_meshes
 
     def stage_names(self) -> list[str]:
-        names = ["render: floor (ray-plane, shaded per pixel)"] if self.has_floor else []
+        names = ["render: floor (ray-plane, shaded per pixel; kept in the backdrop while the camera is still)"] \
+            if self.has_floor else []
         names += [f"render: ball of radius {radius:g} m" for _c, radius, _p, _s in self.balls]
         if self.has_triangles:
             names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
@@ -464,7 +474,7 @@ class GeometryRenderer:
         return eye, right / focal, -up / focal
 
     @ti.kernel
-    def shade(self, view: View):
+    def shade(self, view: View, cached: ti.i32):
         """Resolve each output pixel's samples, and the floor under them, into the framebuffer's geometry layer.
 
         The floor is never in the visibility buffer: each pixel's ray meets its
@@ -476,13 +486,18 @@ class GeometryRenderer:
         :meth:`_shades_once` and :meth:`_joined`). Only the rest is shaded per
         sample, the floor at a sample where it is nearer than the sample's
         primitive or where there is none. Each key read is reset to empty.
+
+        ``cached`` (the camera as in the last frame, the backdrop holding the
+        floor: see :meth:`draw`): an empty pixel that was empty last frame
+        holds its floor already and is left alone; each pixel a primitive
+        covers marks its span for the resolve.
         """
         fb = self.framebuffer
         for y, x in fb.geometry_color:
-            self._shade_pixel(y, x, view)
+            self._shade_pixel(y, x, view, cached)
 
     @ti.func
-    def _shade_pixel(self, y: ti.i32, x: ti.i32, view: ti.template()):
+    def _shade_pixel(self, y: ti.i32, x: ti.i32, view: ti.template(), cached: ti.i32):
         """Shade output pixel (y, x) from its samples and the floor (see :meth:`shade`)."""
         fb = self.framebuffer
         s = ti.static(self.ss)
@@ -501,35 +516,26 @@ class GeometryRenderer:
         color = vec3(0.0)
         coverage = 0.0
         shadings = 0
+        restore = True  # whether an empty pixel's floor must be written (else it holds it already)
+        if ti.static(self.caches_floor):
+            if cached:
+                restore = self.floor_dirty[y, x] != 0
+                if empty:
+                    if restore:
+                        self.floor_dirty[y, x] = ti.u8(0)
+                elif not restore:
+                    self.floor_dirty[y, x] = ti.u8(1)
         if empty:
-            t = -1.0
-            if ti.static(self.has_floor):
-                t = self.floor.distance(ray, origin)
-                if t > 0.0:
-                    fade = self.floor.fade(origin + ray * t, origin)
-                    if fade > 0.0:
-                        light = 0.0
-                        ground = origin + ray * t
-                        if ti.static(self.has_balls):
-                            if self.floor.near_shadow_edge(ground, self.floor.footprint_reach(ray, t, step_x, step_y)):
-                                for sy, sx in ti.static(ti.ndrange(s, s)):
-                                    cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                    light += self.floor.light(origin + cell * self.floor.distance(cell, origin),
-                                                               origin) / (s * s)
-                            else:  # every sample on the same side of every shadow's edge
-                                light = self.floor.light(ground, origin)
-                        else:
-                            light = self.floor.light(ground, origin)
-                        color = self.floor.albedo(ray, t, step_x, step_y, origin) * (light * fade)
-                        coverage = fade
-            if ti.static(self.depth_read):
-                for sy, sx in ti.static(ti.ndrange(s, s)):
-                    depth = 3.0e38
-                    if ti.static(self.has_floor):
-                        if t > 0.0:
-                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                            depth = self.floor.distance(cell, origin)
-                    self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
+            if restore:
+                color, coverage, t = self._floor_pixel(ray, origin, step_x, step_y)
+                if ti.static(self.depth_read):
+                    for sy, sx in ti.static(ti.ndrange(s, s)):
+                        depth = 3.0e38
+                        if ti.static(self.has_floor):
+                            if t > 0.0:
+                                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                depth = self.floor.distance(cell, origin)
+                        self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
         else:
             primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
             once = self._shades_once(primitive)
@@ -593,10 +599,51 @@ class GeometryRenderer:
                         self.sample_depth[py, px] = depth
                 color /= s * s
                 coverage = covered / (s * s)
-        fb.geometry_color[y, x] = color
-        fb.geometry_coverage[y, x] = coverage
+        if restore or not empty:
+            fb.geometry_color[y, x] = color
+            fb.geometry_coverage[y, x] = coverage
+        if ti.static(self.caches_floor):
+            if cached and not empty:  # the resolve must draw this span: the backdrop shows floor here
+                fb.lit[y, fb.span_of(x)] = ti.u8(1)
         if ti.static(self.counts_shading):
             self.pixel_shadings[y, x] = shadings
+
+    @ti.func
+    def _floor_pixel(self, ray: vec3, origin: vec3, step_x: vec3, step_y: vec3):
+        """What the output pixel whose centre's ray is ``ray`` from the eye ``origin`` [m] shows of the
+        floor alone (``step_x``, ``step_y``: the ray's change over one pixel): its light (premultiplied by
+        coverage), coverage, and the view depth [m] of ``ray`` on the plane (-1: it misses the floor)."""
+        s = ti.static(self.ss)
+        color = vec3(0.0)
+        coverage = 0.0
+        t = -1.0
+        if ti.static(self.has_floor):
+            t = self.floor.distance(ray, origin)
+            if t > 0.0:
+                fade = self.floor.fade(origin + ray * t, origin)
+                if fade > 0.0:
+                    light = 0.0
+                    ground = origin + ray * t
+                    if ti.static(self.has_balls):
+                        if self.floor.near_shadow_edge(ground, self.floor.footprint_reach(ray, t, step_x, step_y)):
+                            for sy, sx in ti.static(ti.ndrange(s, s)):
+                                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                                light += self.floor.light(origin + cell * self.floor.distance(cell, origin),
+                                                           origin) / (s * s)
+                        else:  # every sample on the same side of every shadow's edge
+                            light = self.floor.light(ground, origin)
+                    else:
+                        light = self.floor.light(ground, origin)
+                    color = self.floor.albedo(ray, t, step_x, step_y, origin) * (light * fade)
+                    coverage = fade
+        return color, coverage, t
+
+    @ti.func
+    def floor_light(self, y: ti.i32, x: ti.i32, view: ti.template()):
+        """Pixel (y, x)'s light and coverage from the floor alone, for the framebuffer's backdrop."""
+        origin, step_x, step_y = self._pixel_steps(view)
+        color, coverage, _t = self._floor_pixel(sample_ray(view, self.pixel_raster, y, x), origin, step_x, step_y)
+        return color, coverage
 
     @ti.func
     def _key_depth(self, key: ti.u64) -> ti.f32:
@@ -693,9 +740,22 @@ class GeometryRenderer:
                 seen += 1
         return seen / (s * s)
 
-    def draw(self, view: View, clock: StageClock = NO_CLOCK) -> None:
-        """Rasterise, then shade, everything opaque seen from ``view``; ``clock`` times the two passes."""
+    def draw(self, view: View, clock: StageClock = NO_CLOCK, moved: bool = True) -> None:
+        """Rasterise, then shade, everything opaque seen from ``view``; ``clock`` times the two passes.
+
+        ``moved``: whether the view changed since the last draw. The floor and
+        the props do not move, so from the second frame the camera holds
+        still, the floor is drawn into the framebuffer's backdrop once (with
+        the background, tone-mapped and dithered) and each frame shades and
+        resolves only the pixels a primitive covers, or covered in the frame
+        before (:meth:`shade`'s ``cached``); the frames are the same.
+        """
+        cached = self.caches_floor and not moved and self.view is not None
+        if cached and not self.cached:
+            self.floor_dirty.fill(1)  # every pixel holds the moving camera's floor
+            self.still_version += 1
+        self.cached, self.view = cached, view
         with clock.stage("geometry: rasterise"):
             self.rasterize(view)  # mesh instances and tubes too: one launch
         with clock.stage("geometry: shade"):
-            self.shade(view)
+            self.shade(view, int(cached))
