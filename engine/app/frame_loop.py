@@ -71,14 +71,16 @@ class Progress:
         self.enabled = hasattr(stream, "isatty") and stream.isatty()
         self.start = time.perf_counter()
 
-    def update(self, done: int, alive: int) -> None:
+    def update(self, done: int, alive: int = 0, detail: str | None = None) -> None:
+        """Redraw with ``done`` of the total frames, and the live particles or, when given, ``detail``."""
         if not self.enabled:
             return
         width = 30
-        filled = int(width * done / self.total)
+        filled = int(width * done / max(self.total, 1))
         rate = done / max(time.perf_counter() - self.start, 1e-9)
+        tail = detail if detail is not None else f"{alive:8d} live"
         self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} frames "
-                          f"{rate:5.1f} fps {alive:8d} live")
+                          f"{rate:5.1f} fps {tail}")
         self.stream.flush()
 
     def close(self) -> None:

@@ -144,6 +144,10 @@ def _folder_problems(out: Path, overwrite: bool, resume: bool) -> list[str]:
     return []
 
 
+#: The output folder policy of a PNG or EXR sequence, for the commands that share it.
+folder_problems = _folder_problems
+
+
 def _output_choice(args, scene_name: str) -> tuple[str, Path, list[str]]:
     """The format and the output path of a command line, and what is wrong with them."""
     problems = []
@@ -423,6 +427,26 @@ def _recorders(job: RenderJob, world, sequence: bool) -> tuple[list, dict]:
 
 def execute(job: RenderJob) -> int:
     """Build, resume or clear, render and report; the exit code (130 or 143 when a signal stopped it)."""
+    with GracefulStop() as stop:
+        summary = render(job, stop)
+    for line in summary.lines():
+        print(line)
+    if summary.profile is not None:
+        lines = profile_lines(summary.profile, summary.handling_ms)
+        if job.profile == "kernels":
+            lines += kernel_lines()
+        print("\n".join(lines), file=sys.stderr)
+    return stop.exit_code if summary.stopped else 0
+
+
+def render(job: RenderJob, stop=None, recorders=(), announce: bool = True):
+    """Start Taichi, build, resume or clear, and render ``job``; its :class:`engine.app.frame_loop.RenderSummary`.
+
+    Args:
+        stop: asked after every frame whether to stop (:class:`GracefulStop`), or ``None``.
+        recorders: more recorders for :func:`render_sequence` beside the job's cache.
+        announce: print the line that says what is rendered where.
+    """
     backend = runtime.init(job.arch, threads=job.threads, kernel_profiler=job.profile == "kernels")
     options = {"integrator": job.integrator} if job.integrator else {}
     if job.cache is not None:
@@ -431,12 +455,13 @@ def execute(job: RenderJob) -> int:
     out = job.out
     sequence = outputs.FORMATS[job.format].suffix is None
     what = f"into {out}/" if sequence else f"into {out}"
+    say = print if announce else (lambda *_: None)
     if job.resume_from is not None:
         checkpoint.restore(world, job.resume_from)
         if sequence:
             remove_frames(out, first=world.frame)  # re-rendered, identically, from the checkpoint
-        print(f"resuming {job.scene.name} at frame {world.frame} of {job.frames} at {job.width}x{job.height} "
-              f"on {backend} in {out}{'/' if sequence else ''}")
+        say(f"resuming {job.scene.name} at frame {world.frame} of {job.frames} at {job.width}x{job.height} "
+            f"on {backend} in {out}{'/' if sequence else ''}")
     else:
         if sequence and job.overwrite and out.is_dir():
             remove_frames(out)
@@ -447,9 +472,9 @@ def execute(job: RenderJob) -> int:
         elif job.atlas is not None and job.overwrite:
             atlas_job.remove_progress(out)
         kind = "" if sequence else f" as {job.format}"
-        print(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
-              f"{what}{kind}")
-    recorders, recorded = _recorders(job, world, sequence)
+        say(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
+            f"{what}{kind}")
+    cache_recorders, recorded = _recorders(job, world, sequence)
     main = None
     if job.atlas is not None:
         main = atlas_job.open_sink(job.atlas, out, world.frame, job.checkpoint_every)
@@ -461,22 +486,13 @@ def execute(job: RenderJob) -> int:
         sheet = outputs.ContactSheet(job.sheet, job.frames, job.scene.fps)
         if world.frame:
             _preload_sheet(sheet, out, world.frame)
-    with GracefulStop() as stop:
-        try:
-            summary = render_sequence(world, job.frames - world.frame, out if sequence else None,
-                                      progress=job.progress, checkpoint_every=job.checkpoint_every, stop=stop,
-                                      output=outputs.Outputs(main, sheet), transparent=job.transparent,
-                                      profile=job.profile, recorders=recorders, images=job.images,
-                                      checkpoint_extra=recorded,
-                                      checkpoint_path=outputs.checkpoint_path(job.format, out),
-                                      linear_layers=job.exr_layers if job.format == "exr" else None)
-        except OSError as error:
-            raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None
-    for line in summary.lines():
-        print(line)
-    if summary.profile is not None:
-        lines = profile_lines(summary.profile, summary.handling_ms)
-        if job.profile == "kernels":
-            lines += kernel_lines()
-        print("\n".join(lines), file=sys.stderr)
-    return stop.exit_code if summary.stopped else 0
+    try:
+        return render_sequence(world, job.frames - world.frame, out if sequence else None,
+                               progress=job.progress, checkpoint_every=job.checkpoint_every, stop=stop,
+                               output=outputs.Outputs(main, sheet), transparent=job.transparent,
+                               profile=job.profile, recorders=[*cache_recorders, *recorders], images=job.images,
+                               checkpoint_extra=recorded,
+                               checkpoint_path=outputs.checkpoint_path(job.format, out),
+                               linear_layers=job.exr_layers if job.format == "exr" else None)
+    except OSError as error:
+        raise EmberError(f"cannot write frames to {out}: {error.strerror or error}") from None

@@ -21,11 +21,14 @@ with the format version, the clock, the settings the world was built with and
 the layout of every field. It is written to a temporary name, flushed to disk
 and renamed, so a checkpoint on disk is always whole. A checkpoint of another
 format version, or whose fields are not exactly the world's state, is refused
-in one line.
+in one line. :func:`to_bytes` and :func:`restore_bytes` give the same
+``.npz`` as bytes in memory, for a checkpoint sent to another process or
+machine (``ember render --workers``) rather than kept on disk.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import zipfile
@@ -65,12 +68,8 @@ def world_settings(world) -> dict:
     }
 
 
-def save(world, path: str | Path, extra: dict | None = None) -> Path:
-    """Write ``world``'s state to ``path`` atomically; ``extra`` is kept in the header.
-
-    Returns the path written.
-    """
-    path = Path(path)
+def _write(world, handle, extra: dict | None) -> None:
+    """Write ``world``'s state as an ``.npz`` into the open binary ``handle``."""
     arrays = {}
     layout = {}
     for name, field in world.state().items():
@@ -87,10 +86,19 @@ def save(world, path: str | Path, extra: dict | None = None) -> Path:
         "extra": extra or {},
     }
     arrays[_HEADER] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    np.savez(handle, **arrays)
+
+
+def save(world, path: str | Path, extra: dict | None = None) -> Path:
+    """Write ``world``'s state to ``path`` atomically; ``extra`` is kept in the header.
+
+    Returns the path written.
+    """
+    path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
     try:
         with open(temporary, "wb") as handle:
-            np.savez(handle, **arrays)
+            _write(world, handle, extra)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temporary, path)
@@ -100,19 +108,31 @@ def save(world, path: str | Path, extra: dict | None = None) -> Path:
     return path
 
 
+def to_bytes(world, extra: dict | None = None) -> bytes:
+    """``world``'s state as the bytes of the ``.npz`` file :func:`save` would write."""
+    buffer = io.BytesIO()
+    _write(world, buffer, extra)
+    return buffer.getvalue()
+
+
 def read_header(path: str | Path) -> dict:
     """The header of the checkpoint at ``path`` (clock, settings, layout), without its arrays."""
     path = Path(path)
     if not path.is_file():
         raise EmberError(f"no checkpoint at {path}")
+    return _header(path, path)
+
+
+def _header(source, label) -> dict:
+    """The checked header of the checkpoint in ``source`` (a path or a file object), named ``label`` in errors."""
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with np.load(source, allow_pickle=False) as data:
             header = json.loads(bytes(data[_HEADER]).decode())
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as error:
-        raise EmberError(f"checkpoint {path} cannot be read: {str(error).splitlines()[0] or type(error).__name__}") \
+        raise EmberError(f"checkpoint {label} cannot be read: {str(error).splitlines()[0] or type(error).__name__}") \
             from None
     if header.get("format") != FORMAT_VERSION:
-        raise EmberError(f"{path}: format version {header.get('format', 'unknown')}, this engine reads version "
+        raise EmberError(f"{label}: format version {header.get('format', 'unknown')}, this engine reads version "
                          f"{FORMAT_VERSION}; render again without --resume")
     return header
 
@@ -138,6 +158,16 @@ def restore(world, path: str | Path) -> dict:
     """
     path = Path(path)
     header = read_header(path)
+    return _restore(world, header, lambda: open(path, "rb"), path)
+
+
+def restore_bytes(world, data: bytes, label: str = "in memory") -> dict:
+    """Load a checkpoint made by :func:`to_bytes` into ``world``, as :func:`restore` does; the header."""
+    header = _header(io.BytesIO(data), label)
+    return _restore(world, header, lambda: io.BytesIO(data), label)
+
+
+def _restore(world, header: dict, reopen, path) -> dict:
     raise_all(mismatches(header["settings"], world_settings(world)))
     fields = world.state()
     layout = header["layout"]
@@ -149,7 +179,7 @@ def restore(world, path: str | Path) -> dict:
                 problems.append(f"checkpoint field {name!r} is {layout[name][0]} {tuple(layout[name][1])}, "
                                 f"this build has {dtype.str} {shape}")
     raise_all(problems)
-    with np.load(path, allow_pickle=False) as data:
+    with reopen() as handle, np.load(handle, allow_pickle=False) as data:
         arrays = {name: data[_FIELD_PREFIX + name] for name in fields}
     for name, field in fields.items():  # the arrays themselves, not only the header, must fit
         shape, dtype = tuple(field.shape) + _element_shape(field), _numpy_dtype(field)

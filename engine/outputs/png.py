@@ -115,8 +115,14 @@ def encode_png(image: np.ndarray) -> bytes:
 
 def write_png(path: Path, image: np.ndarray) -> None:
     """Write (H, W, 3|4) uint8 ``image`` to ``path`` atomically."""
+    write_bytes_atomically(path, encode_png(np.ascontiguousarray(image)))
+
+
+def write_bytes_atomically(path: Path, data: bytes) -> None:
+    """Write the file ``data`` (an encoded frame) to ``path`` through ``path.tmp``, so it appears whole."""
+    path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
-    temporary.write_bytes(encode_png(np.ascontiguousarray(image)))
+    temporary.write_bytes(data)
     os.replace(temporary, path)
 
 
