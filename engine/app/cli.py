@@ -12,7 +12,7 @@ from importlib.metadata import entry_points
 from importlib.util import find_spec
 from pathlib import Path
 
-from engine.app import preview, render_job, runtime
+from engine.app import preview, render_job, runtime, split_render, wedge
 from engine.app.discovery import describe, load_module, load_scene, preset_names, use_search_dirs
 from engine.app.options import check_output_dir
 from engine.app.profile import PROFILES
@@ -47,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_show(commands)
     _add_report(commands)
     _add_render(commands)
+    _add_wedge(commands)
     _add_preview(commands)
     for command in sorted(entry_points(group=COMMANDS_GROUP), key=lambda point: point.name):
         command.load()(commands)  # a plug-in adds its parser and sets its handler
@@ -137,6 +138,43 @@ def _add_render(commands) -> None:
                         help="continue from the checkpoint in the output folder, with the same options")
     _add_cache_options(parser)
     _add_atlas_options(parser)
+    _add_worker_options(parser)
+    parser.add_argument("--chunk", type=int, metavar="K",
+                        help="with --workers: frames of each chunk (default: about four chunks a worker)")
+
+
+def _add_worker_options(parser) -> None:
+    """``--workers`` and ``--ray`` (engine.app.cluster), shared by ``render`` and ``wedge``."""
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="render on N worker processes of a local Ray (loopback only, no dashboard; needs "
+                             "pip install 'ember[cluster]')")
+    parser.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                        help="join the Ray cluster at ADDRESS (default $RAY_ADDRESS) instead; Ray's network is "
+                             "trusted, so keep the cluster on a private network")
+
+
+def _add_wedge(commands) -> None:
+    parser = commands.add_parser("wedge", help="render every combination of --vary values, with a manifest and a "
+                                               "sheet of them side by side")
+    parser.set_defaults(handler=_wedge)
+    _add_playback_options(parser, render_job.DEFAULT_SIZE)
+    parser.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
+                        help="a parameter and its values, as --set takes them (repeatable; A..B: whole numbers "
+                             "A to B, e.g. seed=1..8; a vector in brackets: gravity=(0,-3,0),(0,-9.8,0))")
+    parser.add_argument("--frames", type=int, help="frames of each variant (default: the preset's duration)")
+    parser.add_argument("--out", help="output folder (default renders/PRESET_wedge): a folder or file per variant, "
+                                      "wedge.json and wedge_sheet.png")
+    parser.add_argument("--format", choices=list(wedge.FORMATS),
+                        help="png (a folder of frames per variant, the default), or one gif, webp, apng or mp4 "
+                             "file per variant")
+    parser.add_argument("--transparent", action="store_true", help="RGBA frames without the background")
+    parser.add_argument("--sheet-frames", metavar="F1,F2,...",
+                        help="frames on the wedge sheet (-1: the last; default: at a third, two thirds and the end)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--overwrite", action="store_true", help="replace an earlier wedge in the output folder")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the variants already rendered whose files match wedge.json; render the rest")
+    _add_worker_options(parser)
 
 
 def _add_cache_options(parser) -> None:
@@ -242,7 +280,13 @@ def _report(args) -> int:
 
 
 def _render(args) -> int:
+    if split_render.requested(args):
+        return split_render.execute(split_render.prepare(args))
     return render_job.execute(render_job.prepare(args))
+
+
+def _wedge(args) -> int:
+    return wedge.execute(wedge.prepare(args))
 
 
 def _preview(args) -> int:
