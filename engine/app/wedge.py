@@ -442,8 +442,7 @@ def execute(job: WedgeJob) -> int:
     lines = [f"variants      {rendered} rendered" + (f", {len(job.kept)} kept" if job.kept else "")
              + f" of {len(job.variants)}, {done_frames} frames in {wall:.2f} s",
              *costs.lines(wall, where, driver_cpu)]
-    unhealthy = [e["name"] for e in entries.values() if "RUNAWAY" in e["health"]
-                 or not e["health"].endswith(" 0 non-finite")]
+    unhealthy = [v.name for v in job.variants if v.name in entries and _unhealthy(entries[v.name]["health"])]
     if unhealthy:
         lines.append(f"health        not ok: {', '.join(unhealthy)} (see {MANIFEST_NAME})")
     if stopped is not None:
@@ -452,6 +451,11 @@ def execute(job: WedgeJob) -> int:
     lines.append(f"output        {job.out}/{MANIFEST_NAME}" + (f" and {sheet.name}" if sheet else ""))
     print("\n".join(lines))
     return stopped.exit_code if stopped is not None else 0
+
+
+def _unhealthy(health: str) -> bool:
+    """Whether a variant's health line reports trouble: a runaway network or non-finite particles."""
+    return "RUNAWAY" in health or health.rsplit(",", 1)[-1].strip() != "0 non-finite"
 
 
 def _hashes_on_disk(variant: Variant) -> dict:
