@@ -1,14 +1,24 @@
-"""Interrupted renders leave only whole PNGs; resumed renders match uninterrupted ones byte for byte."""
+"""Interrupted renders leave only whole PNGs; resumed renders match uninterrupted ones byte for byte.
 
+The renders that are killed or signalled are processes of their own; the others, and every render
+that resumes one, run ``ember`` in this process (:func:`engine.app.cli.main`), which saves a Python
+and Taichi start-up each.
+"""
+
+import contextlib
 import hashlib
+import io
 import os
 import signal
 import subprocess
 import sys
 import time
+from typing import NamedTuple
 
 import pytest
 from PIL import Image
+
+from engine.app.cli import main
 
 WIDTH, HEIGHT = 96, 54
 #: Long enough that the rockets of the first bursts have died and spawned their shells.
@@ -17,8 +27,18 @@ RENDER = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--arch", "cpu",
           "--threads", "2"]
 
 
-def ember(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True, text=True, cwd=cwd)
+class Result(NamedTuple):
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def ember(*args):
+    """``ember ARGS`` in this process: its exit code and what it printed."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(list(args))
+    return Result(code, stdout.getvalue(), stderr.getvalue())
 
 
 def start(*args):
@@ -117,13 +137,13 @@ def test_overwrite_replaces_an_earlier_render(tmp_path):
     assert_whole_prefix(out)
 
 
-def test_the_default_render_goes_into_an_empty_folder(tmp_path):
-    result = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--quiet",
-                   cwd=tmp_path)
+def test_the_default_render_goes_into_an_empty_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--quiet")
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "renders" / "fountain").iterdir()) == ["frame_0000.png",
                                                                                      "frame_0001.png"]
-    again = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", cwd=tmp_path)
+    again = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu")
     assert again.returncode == 2
     assert again.stderr == ("error: output folder renders/fountain/ already holds 2 frames from an earlier render; "
                             "pass --overwrite to replace them, --resume to continue from its checkpoint, or choose "
