@@ -64,6 +64,21 @@ def pytest_configure(config):
         _start_taichi()
 
 
+#: The files that take longest, longest first (CPU seconds with a warm cache on the 2-core machine, README
+#: "Tests"). The workers take whole files in collection order (``--no-loadscope-reorder`` in pyproject.toml:
+#: xdist would otherwise order them by their number of tests), so the long ones start first and the short
+#: ones fill in at the end, and both workers finish at about the same time. A file missing here only runs
+#: later; nothing depends on the order.
+LONGEST_FIRST = ("test_effects.py", "test_outputs.py", "test_bench.py", "test_integrators.py",
+                 "test_determinism.py", "test_interrupt.py", "test_exr.py", "test_usd.py", "test_atlas.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
+    # A stable sort: each file's tests keep their order, and the others keep theirs after the long files.
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 @pytest.fixture(scope="module", autouse=True)
 def fresh_taichi_per_file():
     """A new Taichi program for each test file, before its module-scoped fixtures build anything."""
