@@ -1,10 +1,17 @@
 """Output formats: every one writes and reads back with its frame count, size and timing; transparency,
-interruptions, contact sheets, the command line's refusals, and the NumPy frames API."""
+interruptions, contact sheets, the command line's refusals, and the NumPy frames API.
 
+The renders run ``ember`` in this process (:func:`engine.app.cli.main`), which saves a Python and
+Taichi start-up each; only the two tests that kill or signal a render start a process of their own.
+"""
+
+import contextlib
+import io
 import signal
 import subprocess
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -33,8 +40,18 @@ RENDER = ["render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--frames", str(F
           "--arch", "cpu", "--quiet"]
 
 
-def ember(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True, text=True, env=env)
+class Result(NamedTuple):
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def ember(*args):
+    """``ember ARGS`` in this process: its exit code and what it printed."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(list(args))
+    return Result(code, stdout.getvalue(), stderr.getvalue())
 
 
 def png_frames(directory):
@@ -229,12 +246,13 @@ def test_a_transparent_sequence_resumes_transparent(tmp_path):
     if "transparent" not in engine.World.render.__code__.co_varnames:
         pytest.skip("World.render has no transparent keyword in this tree")
     out = tmp_path / "alpha"
-    base = ["render", "fireworks", "--size", "48x27", "--seed", "3", "--arch", "cpu", "--quiet", "--out", str(out)]
+    base = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "3", "--arch", "cpu", "--quiet",
+            "--out", str(out)]
     first = ember(*base, "--frames", "6", "--checkpoint-every", "3", "--transparent")
     assert first.returncode == 0, first.stderr
     resumed = ember(*base, "--frames", "9", "--resume")  # the checkpoint remembers the transparency
     assert resumed.returncode == 0, resumed.stderr
-    assert [f.shape for f in png_frames(out)] == [(27, 48, 4)] * 9
+    assert [f.shape for f in png_frames(out)] == [(HEIGHT, WIDTH, 4)] * 9
     opaque = tmp_path / "opaque"
     assert ember(*base[:-1], str(opaque), "--frames", "3", "--checkpoint-every", "3").returncode == 0
     refused = ember(*base[:-1], str(opaque), "--frames", "6", "--resume", "--transparent")
@@ -291,7 +309,7 @@ def test_a_killed_mp4_render_leaves_no_file_under_the_final_name(tmp_path):
     process.communicate()
     assert not path.exists(), "a half-written video never carries the final name"
     # The next render to the same name clears the leftover and writes a whole file.
-    result = ember(*LONG[:4], "--frames", "4", *LONG[6:], "--out", str(path))
+    result = ember(*LONG[:4], "--frames", "4", *LONG[6:], "--out", str(path))  # LONG but 4 frames
     assert result.returncode == 0, result.stderr
     assert path.exists() and not partial_path(path).exists()
     assert len(mp4_frames(path)[1]) == 4
