@@ -65,13 +65,14 @@ def pytest_configure(config):
 
 
 #: The files that take longest, longest first (measured one at a time with a cold cache on 2026-12-21:
-#: test_effects 294 CPU-s, test_outputs 265, test_integrators 156; the quick bench alone 90 to 136 s).
+#: test_effects 294 CPU-s, test_outputs 265, test_integrators 156; the quick bench alone 90 to 136 s;
+#: test_cluster 220 to 250 s and test_exr 175 s of wall time on a shared machine).
 #: The workers take whole files in collection order (``--no-loadscope-reorder`` in pyproject.toml: xdist
 #: would otherwise order them by their number of tests), so the long ones start first and the short ones
 #: fill in at the end, where a long file sent out last would leave one worker running it alone. A file
 #: missing here only runs later; nothing depends on the order.
-LONGEST_FIRST = ("test_effects.py", "test_outputs.py", "test_bench.py", "test_integrators.py",
-                 "test_determinism.py", "test_interrupt.py", "test_exr.py", "test_usd.py", "test_atlas.py")
+LONGEST_FIRST = ("test_effects.py", "test_outputs.py", "test_cluster.py", "test_bench.py", "test_integrators.py",
+                 "test_exr.py", "test_determinism.py", "test_interrupt.py", "test_usd.py", "test_atlas.py")
 
 
 def pytest_collection_modifyitems(items):
