@@ -29,6 +29,7 @@ import taichi as ti
 from hypothesis import settings
 
 import engine
+from engine.app import runtime
 
 _CACHE_HOME = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
 os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", str(_CACHE_HOME / "taichi" / "ember-tests"))
@@ -57,6 +58,18 @@ def _runs_tests(config) -> bool:
 
 
 _taichi = {"used": False}
+
+
+@pytest.fixture(autouse=True)
+def one_thread_for_ember_in_process(monkeypatch):
+    """In a worker, ``ember`` run in the test's process (``engine.app.cli.main``) starts Taichi on one
+    thread unless told ``--threads``, as the worker's own Taichi: two threads a worker would
+    oversubscribe the cores, and the thread count is part of the kernel cache's key, so the same
+    kernels would be compiled and cached twice."""
+    if WORKER:
+        start = runtime.init
+        monkeypatch.setattr(runtime, "init", lambda arch="auto", threads=None, **options:
+                            start(arch, 1 if threads is None else threads, **options))
 
 
 def pytest_configure(config):

@@ -9,6 +9,7 @@ import json
 
 import numpy as np
 import pytest
+from in_process import assert_refused
 from PIL import Image
 
 import engine
@@ -232,13 +233,7 @@ REFUSED = [
 def test_bad_atlas_options_are_refused_in_one_line(args, message, tmp_path, capsys):
     (tmp_path / "exists.png").write_bytes(b"earlier")
     (tmp_path / "left.checkpoint.npz").write_bytes(b"earlier")
-    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    before = sorted(p.name for p in tmp_path.iterdir())
-    assert main(["render", "fountain", "--arch", "cpu", "--quiet", *args]) == 2
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert any(line.startswith("error: ") and message in line for line in lines), lines
-    assert all(line.startswith("error: ") for line in lines), "one line per problem, no traceback"
-    assert sorted(p.name for p in tmp_path.iterdir()) == before, "nothing written"
+    assert_refused(args, message, tmp_path, capsys)
 
 
 def test_the_default_names_and_out_with_a_png_suffix(tmp_path, monkeypatch):

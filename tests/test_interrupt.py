@@ -5,40 +5,22 @@ that resumes one, run ``ember`` in this process (:func:`engine.app.cli.main`), w
 and Taichi start-up each.
 """
 
-import contextlib
 import hashlib
-import io
 import os
 import signal
 import subprocess
 import sys
 import time
-from typing import NamedTuple
 
 import pytest
+from in_process import ember
 from PIL import Image
-
-from engine.app.cli import main
 
 WIDTH, HEIGHT = 96, 54
 #: Long enough that the rockets of the first bursts have died and spawned their shells.
 FRAMES = 54
 RENDER = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--arch", "cpu", "--seed", "3", "--quiet",
           "--threads", "2"]
-
-
-class Result(NamedTuple):
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-def ember(*args):
-    """``ember ARGS`` in this process: its exit code and what it printed."""
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = main(list(args))
-    return Result(code, stdout.getvalue(), stderr.getvalue())
 
 
 def start(*args):

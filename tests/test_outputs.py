@@ -5,16 +5,14 @@ The renders run ``ember`` in this process (:func:`engine.app.cli.main`), which s
 Taichi start-up each; only the two tests that kill or signal a render start a process of their own.
 """
 
-import contextlib
-import io
 import signal
 import subprocess
 import sys
 import time
-from typing import NamedTuple
 
 import numpy as np
 import pytest
+from in_process import assert_refused, ember
 from PIL import Image
 
 import engine
@@ -38,20 +36,6 @@ WIDTH, HEIGHT, FRAMES = 96, 54, 16
 # fountain: a gradient background and visible droplets from the first frames.
 RENDER = ["render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--frames", str(FRAMES), "--seed", "3",
           "--arch", "cpu", "--quiet"]
-
-
-class Result(NamedTuple):
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-def ember(*args):
-    """``ember ARGS`` in this process: its exit code and what it printed."""
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = main(list(args))
-    return Result(code, stdout.getvalue(), stderr.getvalue())
 
 
 def png_frames(directory):
@@ -371,13 +355,7 @@ BAD = [
 @pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_output_options_are_refused_in_one_line(args, message, tmp_path, capsys):
     (tmp_path / "exists.gif").write_bytes(b"earlier")
-    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    before = sorted(p.name for p in tmp_path.iterdir())
-    assert main(["render", "fountain", "--arch", "cpu", "--quiet", *args]) == 2
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert any(line.startswith("error: ") and message in line for line in lines), lines
-    assert all(line.startswith("error: ") for line in lines), "one line per problem, no traceback"
-    assert sorted(p.name for p in tmp_path.iterdir()) == before, "nothing written"
+    assert_refused(args, message, tmp_path, capsys)
 
 
 def test_mp4_without_the_extra_names_the_install_command(tmp_path, capsys, monkeypatch):

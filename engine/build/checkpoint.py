@@ -95,17 +95,23 @@ def save(world, path: str | Path, extra: dict | None = None) -> Path:
     Returns the path written.
     """
     path = Path(path)
+    write_durably(path, lambda handle: _write(world, handle, extra))
+    return path
+
+
+def write_durably(path: Path, write) -> None:
+    """Write a file whole or not at all: ``write(handle)`` fills ``path.tmp``, which is flushed to the
+    disk and renamed to ``path``; on any failure the temporary file is removed."""
     temporary = path.with_name(path.name + ".tmp")
     try:
         with open(temporary, "wb") as handle:
-            _write(world, handle, extra)
+            write(handle)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temporary, path)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
-    return path
 
 
 def to_bytes(world, extra: dict | None = None) -> bytes:

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from engine.build.checkpoint import write_durably
 from engine.errors import EmberError
 from engine.outputs.sink import FrameSink
 from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING, AtlasLayout
@@ -205,16 +206,8 @@ def save_cells(path: Path, layout: AtlasLayout, cells: dict[int, np.ndarray]) ->
     stack = np.stack([cells[f] for f in frames]) if frames else \
         np.zeros((0, layout.cell_height, layout.cell_width, 4), np.uint8)
     header = np.frombuffer(json.dumps(layout.to_json("")).encode(), np.uint8)
-    temporary = path.with_name(path.name + ".tmp")
-    try:
-        with open(temporary, "wb") as handle:
-            np.savez(handle, frames=np.asarray(frames, np.int64), cells=stack, **{_HEADER: header})
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    write_durably(path, lambda handle: np.savez(handle, frames=np.asarray(frames, np.int64), cells=stack,
+                                                **{_HEADER: header}))
 
 
 def read_cells_layout(path: Path) -> AtlasLayout:

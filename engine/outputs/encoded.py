@@ -29,15 +29,6 @@ class EncodedFrames(FrameQueue):
         super().__init__("png-encoder", threads, depth)
         self.frames: dict[int, bytes] = {}
 
-    def __enter__(self) -> "EncodedFrames":
-        self._start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop()
-        if self._error is not None and exc[0] is None:
-            raise self._error
-
     def _handle(self, index: int, image: np.ndarray) -> None:
         data = encode_png(np.ascontiguousarray(image))
         with self._lock:

@@ -40,6 +40,16 @@ class FrameQueue:
         self.handled = 0
         self.handle_ms = MedianMeter()
 
+    def __enter__(self) -> "FrameQueue":
+        self._start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """Wait for every queued frame; re-raise the first worker error unless an exception is leaving."""
+        self._stop()
+        if self._error is not None and exc[0] is None:
+            raise self._error
+
     def _start(self) -> None:
         for thread in self._threads:
             thread.start()

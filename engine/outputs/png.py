@@ -143,14 +143,5 @@ class FrameWriter(FrameQueue):
         """Frames on disk so far."""
         return self.handled
 
-    def __enter__(self) -> "FrameWriter":
-        self._start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop()
-        if self._error is not None and exc[0] is None:
-            raise self._error
-
     def _handle(self, index: int, image: np.ndarray) -> None:
         write_png(frame_path(self.directory, index), image)

@@ -140,7 +140,8 @@ class GeometryRenderer:
             fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
         self.node_uv = fields.vector(2, ti.f32, len(uvs))
         fields.fill(self.node_uv, uvs)
-        fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample))
+        fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample,
+                                                 floor=floor is not None))
         # Every key is empty between frames: the shade pass resets each key it reads, so
         # no pass clears the buffer; a new buffer starts empty.
         samples = (framebuffer.height * supersample, framebuffer.width * supersample)
@@ -168,18 +169,22 @@ class GeometryRenderer:
         # The still floor (see draw): which pixels held a primitive last frame, so must get
         # their floor back once empty; the framebuffer's backdrop holds the rest.
         self.caches_floor = self.has_floor
-        if self.caches_floor:
-            self.floor_dirty = fields.scalar(ti.u8, (framebuffer.height, framebuffer.width))
+        if self.caches_floor:  # its floor_dirty is in the sample layout
             framebuffer.attach_still_layer(self)
         self.cached = False  # whether the last draw used the still floor
         self.still_version = 0  # counts the changes of the still floor's view, for the backdrop
         self.view = None  # the View of the last draw
 
     @staticmethod
-    def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE) -> list:
-        """The visibility buffer of a ``width`` × ``height`` image: each sample's key and depth."""
+    def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE, floor: bool = False) -> list:
+        """The visibility buffer of a ``width`` × ``height`` image: each sample's key and depth; with a
+        ``floor``, each pixel's mark that it must get its floor back (the still floor, :meth:`draw`)."""
         samples = (height * supersample, width * supersample)
-        return [(fields.FieldSpec("visibility", ti.u64), samples), (fields.FieldSpec("sample_depth", ti.f32), samples)]
+        spec = fields.FieldSpec
+        layout = [(spec("visibility", ti.u64), samples), (spec("sample_depth", ti.f32), samples)]
+        if floor:
+            layout.append((spec("floor_dirty", ti.u8), (height, width)))
+        return layout
 
     @property
     def active(self) -> bool:
