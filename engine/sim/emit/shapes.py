@@ -205,26 +205,25 @@ class MeshSurface(StillShape):
     def from_obj(cls, path, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> "MeshSurface":
         """The mesh of the OBJ file at ``path`` (see :mod:`engine.sim.emit.obj`),
         its positions times ``scale`` plus ``offset`` [m]."""
-        mesh = load_obj(path)
-        scale = checks.positive("MeshSurface.from_obj scale", scale)
-        offset = np.asarray(checks.vec3("MeshSurface.from_obj offset", offset))
-        try:
-            return cls(mesh.vertices * scale + offset, mesh.triangles)
-        except EmberError as error:
-            raise EmberError(f"{path}: {error}") from None
+        return cls._placed(load_obj(path), scale, offset, "from_obj", f"{path}")
 
     @classmethod
     def from_usd(cls, path, prim: str, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> "MeshSurface":
         """The mesh of the ``UsdGeomMesh`` at ``prim`` (``"/root/torus"``) in the USD file at ``path``
         (``.usd``, ``.usda``, ``.usdc``; see :mod:`engine.sim.emit.usd_mesh`), in world space and
         metres, Y up, its positions times ``scale`` plus ``offset`` [m]. Needs ``usd-core``."""
-        mesh = load_usd_mesh(path, prim)
-        scale = checks.positive("MeshSurface.from_usd scale", scale)
-        offset = np.asarray(checks.vec3("MeshSurface.from_usd offset", offset))
+        return cls._placed(load_usd_mesh(path, prim), scale, offset, "from_usd", f"{path}:{prim}")
+
+    @classmethod
+    def _placed(cls, mesh, scale: float, offset, reader: str, source: str) -> "MeshSurface":
+        """``mesh`` (vertices, triangles) read by ``reader`` from ``source``, times ``scale`` plus ``offset``
+        [m]; a mesh that is no valid surface is refused naming ``source``."""
+        scale = checks.positive(f"MeshSurface.{reader} scale", scale)
+        offset = np.asarray(checks.vec3(f"MeshSurface.{reader} offset", offset))
         try:
             return cls(mesh.vertices * scale + offset, mesh.triangles)
         except EmberError as error:
-            raise EmberError(f"{path}:{prim}: {error}") from None
+            raise EmberError(f"{source}: {error}") from None
 
     def triangle_areas(self) -> np.ndarray:
         """(T,) float64, m²."""
