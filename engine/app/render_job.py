@@ -407,6 +407,17 @@ def prepare(args) -> RenderJob:
                      cache=cache, images=images, atlas=atlas)
 
 
+def prepare_or_problems(args) -> tuple[RenderJob | None, list[str]]:
+    """:func:`prepare`, with the problems returned rather than raised (a failing effect file still
+    raises), for commands that check many command lines before any work (wedges, split renders)."""
+    try:
+        return prepare(args), []
+    except EffectError:
+        raise
+    except EmberError as error:
+        return None, error.problems
+
+
 def _preload_sheet(sheet, out: Path, before: int) -> None:
     """Fill a resumed sequence's contact sheet with its chosen frames already on disk."""
     for index in sheet.wanted:

@@ -36,7 +36,7 @@ from engine.app.frame_loop import Progress, render_sequence
 from engine.app.interrupts import GracefulStop
 from engine.build import checkpoint
 from engine.build.world import build
-from engine.errors import EffectError, EmberError, raise_all
+from engine.errors import EmberError, raise_all
 from engine.outputs.encoded import EncodedFrames
 from engine.outputs.png import existing_frames, frame_path, remove_frames, remove_partial_files, write_bytes_atomically
 from engine.scene.params import scene_digest
@@ -120,12 +120,7 @@ def _settings(job: render_job.RenderJob) -> dict:
 def _base_render(args, **changes):
     """``render_job.prepare`` of the command line with ``changes``, and its problems."""
     base = argparse.Namespace(**{**vars(args), "resume": False, "overwrite": True, **changes})
-    try:
-        return render_job.prepare(base), []
-    except EffectError:
-        raise
-    except EmberError as error:
-        return None, error.problems
+    return render_job.prepare_or_problems(base)
 
 
 def prepare(args) -> SplitJob:

@@ -191,12 +191,7 @@ def _render_args(args, out: Path, sets: list[str], **changes) -> argparse.Namesp
 
 
 def _prepare_render(namespace) -> tuple[render_job.RenderJob | None, list[str]]:
-    try:
-        return render_job.prepare(namespace), []
-    except EffectError:
-        raise
-    except EmberError as error:
-        return None, error.problems
+    return render_job.prepare_or_problems(namespace)
 
 
 def prepare(args) -> WedgeJob:
