@@ -35,7 +35,9 @@ def frames(preset, monkeypatch, still: bool):
     return images, cached
 
 
-@pytest.mark.parametrize("preset", ["rope", "cloth"])  # a tube; a surface with a ball's shadow on the floor
+# A tube; a surface with a ball's shadow on the floor; smoke, whose translucent pass (at full and at
+# reduced resolution) marks the spans the resolve must draw over the backdrop's floor.
+@pytest.mark.parametrize("preset", ["rope", "cloth", "smoke"])
 def test_frames_with_the_still_floor_are_the_frames_drawn_anew(preset, monkeypatch):
     still, cached = frames(preset, monkeypatch, still=True)
     anew, never = frames(preset, monkeypatch, still=False)

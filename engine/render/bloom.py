@@ -167,10 +167,10 @@ class BloomStage:
 
     @ti.func
     def _reached(self, y: ti.i32, x: ti.i32) -> ti.i32:
-        """Whether block (y, x) may hold light: always where a layer other than additive light exists."""
+        """Whether block (y, x) may hold light: always where the opaque layer exists."""
         fb = self.framebuffer
         reached = 1
-        if ti.static(not (fb.has_geometry or fb.has_over)):
+        if ti.static(not fb.has_geometry):
             # Dark unless light reached a span holding its first or last column in one of its rows.
             first = fb.span_of(ti.min(x * STEP, fb.width - 1))
             last = fb.span_of(ti.min(x * STEP + STEP - 1, fb.width - 1))

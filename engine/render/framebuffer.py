@@ -13,9 +13,11 @@ image depends on nothing but the background, the exposure and the mode: it
 is made once (the backdrop), each frame starts as a copy of it on the host
 (one memcpy), and the resolve writes only the pixels something covers,
 straight into that NumPy array, so no copy of the image follows. ``add``
-marks the row spans it lights, so spans nothing lit are passed over without
-reading the accumulator (all of them are read where an opaque or translucent
-layer covers the frame, since those passes write every pixel).
+and the translucent pass mark the row spans they light (:meth:`Framebuffer.mark`),
+so spans nothing lit are passed over without reading the accumulator or the
+translucent layer; all of them are read where the opaque layer covers the
+frame, since its pass writes every pixel, except where the still floor lies
+in the backdrop (``attach_still_layer``).
 """
 
 
@@ -158,8 +160,13 @@ class Framebuffer:
             for c in ti.static(range(3)):
                 if units[c] > 0:
                     ti.atomic_add(self.accum[y, x][c], units[c])
-            # Every thread that marks a span writes the same 1: no order can change the result.
-            self.lit[y, self.span_of(x)] = ti.u8(1)
+            self.mark(y, x)
+
+    @ti.func
+    def mark(self, y: ti.i32, x: ti.i32):
+        """Mark the span holding pixel (y, x) as holding light, so the resolve and the bloom read it."""
+        # Every thread that marks a span writes the same 1: no order can change the result.
+        self.lit[y, self.span_of(x)] = ti.u8(1)
 
     @ti.func
     def span_of(self, x: ti.i32) -> ti.i32:
@@ -305,12 +312,11 @@ class Framebuffer:
         for y, s in ti.ndrange(self.height, self.spans):  # spans in parallel, each span's pixels in order
             begin, end = s * SPAN, ti.min(s * SPAN + SPAN, self.width)
             lit = self.span_lit(y, s)
-            # Where no layer but the accumulator exists, a span nothing lit
-            # and no glow reaches is the backdrop already; so is one where
-            # only the still floor lies (``still``: the backdrop holds it).
+            # A span that neither additive light nor a translucent sprite
+            # marked, and no glow reaches, is the backdrop already, unless
+            # the opaque layer covers it; so is one where only the still
+            # floor lies (``still``: the backdrop holds it).
             busy = lit
-            if ti.static(self.has_over):
-                busy = 1
             if ti.static(self.has_geometry):
                 if not still:
                     busy = 1

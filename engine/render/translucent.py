@@ -17,7 +17,8 @@ Sorting and compositing are binned into square tiles, all in one launch:
    it overlaps (the order of the writes varies between runs, the set does not);
 4. per tile, in parallel: sort its keys (Shell sort in place; the keys are
    unique, so the order is the same whatever the write order was) and
-   composite its own pixels, which no other thread touches.
+   composite its own pixels, which no other thread touches, marking the
+   row spans it reaches so that the resolve reads those alone.
 
 The result is bit-identical for any thread count without a global sort or
 any float atomics. A frame with more overlaps than the entry list holds
@@ -62,7 +63,7 @@ layers that do not interleave in depth at a pixel.
 import taichi as ti
 
 from engine.render.appearance import Appearance
-from engine.render.framebuffer import Framebuffer
+from engine.render.framebuffer import SPAN, Framebuffer
 from engine.render.sprites import max_radius
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
@@ -331,6 +332,8 @@ class TranslucentRenderer:
         x0, x1 = ti.max(x0, tx * TILE), ti.min(x1, ti.min((tx + 1) * TILE, width) - 1)
         y0, y1 = ti.max(y0, ty * TILE), ti.min(y1, ti.min((ty + 1) * TILE, height) - 1)
         inv_r = 1.0 / r
+        if ti.static(not reduced):  # the spans the resolve must read (a clear pixel in them resolves as clear)
+            self._mark_rows(y0, y1 + 1, x0, x1)
         for py in range(y0, y1 + 1):
             for px in range(x0, x1 + 1):
                 held = vec4(0.0)
@@ -363,6 +366,14 @@ class TranslucentRenderer:
                             fb.over[py, px] = under
                             if ti.static(self.tracks_depth):
                                 self.over_depth[py, px] += held.w * alpha * z
+
+    @ti.func
+    def _mark_rows(self, y0: ti.i32, y1: ti.i32, x0: ti.i32, x1: ti.i32):
+        """Mark the spans holding columns ``x0`` to ``x1`` of rows ``y0`` to ``y1 − 1`` for the resolve."""
+        fb = self.framebuffer
+        for y in range(y0, y1):
+            for span in range(fb.span_of(x0), fb.span_of(x1) + 1):
+                fb.mark(y, span * SPAN)
 
     # -- the reduced layers -------------------------------------------------
 
@@ -588,7 +599,14 @@ class TranslucentRenderer:
         # 5. The reduced layers into the full one, in the full tiles they reach.
         if ti.static(self.reduces):
             for t in range(self.tiles_x * self.tiles_y):
-                self.tile_joins[t] = self._reduced_reaches(t % self.tiles_x, t // self.tiles_x)
+                tx, ty = t % self.tiles_x, t // self.tiles_x
+                joins = self._reduced_reaches(tx, ty)
+                self.tile_joins[t] = joins
+                if joins:
+                    # The resolve reads the whole tile's spans: marked per pixel in the join
+                    # below, the store cost it 5 ms a 1280x720 smoke frame on one thread.
+                    self._mark_rows(ty * TILE, ti.min(ty * TILE + TILE, self.framebuffer.height),
+                                    tx * TILE, ti.min(tx * TILE + TILE, self.framebuffer.width) - 1)
             for y, x in ti.ndrange(self.framebuffer.height, self.framebuffer.width):
                 if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
                     self._join_reduced(y, x)
