@@ -6,6 +6,7 @@ import pytest
 import engine
 from engine import Burst, Camera, Dot, Emitter, ParticleKind, Point, Scene, Sprite
 from engine.render.framebuffer import FIXED_ONE
+from engine.render.textures import PROCEDURAL_SHAPES, TEXTURE_SIZE, procedural_alpha, support_radius
 
 SIZE = 96
 
@@ -89,3 +90,29 @@ def test_a_streak_runs_from_the_last_position_to_the_current_one():
     ys, xs = np.nonzero(light > 0)
     assert xs.min() <= a[0] and xs.max() + 1 >= b[0], "covers the segment end to end"
     assert np.abs(ys + 0.5 - a[1]).max() <= 1.5, "and stays on it: width 1 px plus the anti-aliased edge"
+
+
+@pytest.mark.parametrize("shape", PROCEDURAL_SHAPES)
+def test_a_round_shape_is_zero_past_its_support_at_any_angle(shape):
+    # The passes leave out the pixels past support_radius, so a bilinear sample there (as
+    # Appearance._texel reads the layer: texel centres at (i + 0.5) / S · 2 − 1) must be exactly 0;
+    # from 1 radius on, coverage's disc test zeroes every round shape.
+    support = support_radius(shape)
+    assert 0.5 < support <= 1.0
+    if shape == "soft":  # drawn analytically, (1 − d²)², which vanishes at d = 1
+        assert support == 1.0
+        return
+    alpha = procedural_alpha(shape).astype(np.float64)
+    angle = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
+    distances = [d for d in (support * (1.0 + 1e-6), 0.5 * (support + 1.0), 1.0 - 1e-6) if support < d < 1.0]
+    assert distances or support == 1.0
+    for d in distances:
+        u, v = d * np.cos(angle), d * np.sin(angle)
+        tx, ty = (u + 1.0) * 0.5 * TEXTURE_SIZE - 0.5, (1.0 - v) * 0.5 * TEXTURE_SIZE - 0.5
+        x0, y0 = np.floor(tx).astype(int), np.floor(ty).astype(int)
+        total = np.zeros_like(u)
+        for dy in (0, 1):
+            for dx in (0, 1):
+                x, y = np.clip(x0 + dx, 0, TEXTURE_SIZE - 1), np.clip(y0 + dy, 0, TEXTURE_SIZE - 1)
+                total += alpha[y, x]
+        assert total.max() == 0.0, f"{shape} at {d:.4f} radii"

@@ -20,7 +20,7 @@ import taichi as ti
 
 from engine.render.curves import TABLE_SIZE
 from engine.render.looks import Dot, Hidden, Sprite, Streak
-from engine.render.textures import TEXTURE_SIZE, Flipbook, shape_layers
+from engine.render.textures import TEXTURE_SIZE, Flipbook, shape_layers, support_radius
 from engine.sim import fields
 from engine.sim.pool import ParticlePool
 
@@ -51,10 +51,11 @@ class KindLook:
         # Smooth images with no sharp detail, which the translucent pass may
         # draw at reduced resolution when they are big on screen.
         self.reducible = self.is_sprite and isinstance(look.shape, str) and look.shape in ("soft", "smoke")
-        # Procedural images vanish outside their inscribed circle, so a turned
-        # one reaches only its radius; a user's image may fill its corners.
+        # Procedural images vanish outside their inscribed circle (smoke's well
+        # inside it), so a turned one reaches only its support; a user's image
+        # may fill its corners, reaching the rotated square's half-diagonal.
         self.round = self.is_sprite and isinstance(look.shape, str)
-        self.reach = 1.0 if self.round else 1.4143  # in radii: the rotated square's half-diagonal
+        self.reach = support_radius(look.shape) if self.round else 1.4143  # in radii
         self.soft = float(look.soft) if self.is_sprite else 0.0
         self.has_soft = self.soft > 0.0
         # Rows in the curve table and layers in the atlas, set by Appearance.

@@ -35,6 +35,27 @@ MAX_RADIUS_FRACTION = 0.15
 def max_radius(height: int) -> float:
     """Largest drawn sprite radius [px] in an image ``height`` pixels tall."""
     return max(16.0, MAX_RADIUS_FRACTION * height)
+
+
+@ti.func
+def disc_columns(cx: ti.f32, dy: ti.f32, reach: ti.f32, x0: ti.i32, x1: ti.i32, scale: ti.f32):
+    """The columns (first, last) of ``x0`` .. ``x1`` whose pixel centres, (px + ½) · ``scale`` [image px]
+    on a row ``dy`` [image px] from a disc's centre ``cx``, may lie inside the disc of radius ``reach``
+    [image px]; first > last where none does.
+
+    A round sprite's image is zero outside its disc, so the pixels of its square left out here are ones
+    it would not change: a quarter of the square for a disc that fills it. The disc is widened by a
+    part in 10⁴ and the columns rounded outwards, so rounding never leaves out a pixel it covers.
+    """
+    first, last = x1 + 1, x1
+    room = (reach * 1.0001) ** 2 - dy * dy
+    if room >= 0.0:
+        half = ti.sqrt(room)
+        # Clamped before the conversion: a float past the i32 range converts to any value.
+        lo, hi = ti.f32(x0), ti.f32(x1)
+        first = ti.i32(ti.math.clamp(ti.floor((cx - half) / scale - 0.5), lo, hi + 1.0))
+        last = ti.i32(ti.math.clamp(ti.ceil((cx + half) / scale - 0.5), lo - 1.0, hi))
+    return first, last
 #: Largest bounding box [px²] a streak may cover; longer ones are skipped.
 MAX_STREAK_PIXELS = 65536
 #: Below this radius [px] a sprite's footprint is normalised to its integral.
@@ -114,13 +135,15 @@ class SpriteRenderer:
             # pi r^2 / 3, so the sprite's total light does not flicker.
             total = 0.0
             for py in range(y0, y1 + 1):
-                for px in range(x0, x1 + 1):
+                col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, r, x0, x1, 1.0)
+                for px in range(col0, col1 + 1):
                     dx, dy = ti.f32(px) + 0.5 - cx, ti.f32(py) + 0.5 - cy
                     total += ti.max(1.0 - (dx * dx + dy * dy) * inv_r2, 0.0) ** 2
             if total > 0.0:
                 light *= (math.pi * r * r / 3.0) / total
         for py in range(y0, y1 + 1):
-            for px in range(x0, x1 + 1):
+            col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, r, x0, x1, 1.0)
+            for px in range(col0, col1 + 1):
                 dx = ti.f32(px) + 0.5 - cx
                 dy = ti.f32(py) + 0.5 - cy
                 q = 1.0 - (dx * dx + dy * dy) * inv_r2
@@ -146,7 +169,10 @@ class SpriteRenderer:
         y1 = ti.min(ti.i32(ti.ceil(cy + reach)), fb.height - 1)
         inv_r = 1.0 / r
         for py in range(y0, y1 + 1):
-            for px in range(x0, x1 + 1):
+            col0, col1 = x0, x1
+            if ti.static(kind.round):
+                col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, reach, x0, x1, 1.0)
+            for px in range(col0, col1 + 1):
                 offset = vec2(ti.f32(px) + 0.5 - cx, cy - ti.f32(py) - 0.5) * inv_r
                 texel = look.coverage(kind, offset, c, s, first, second, w)
                 if texel.w > 0.0 or texel.xyz.max() > 0.0:

@@ -14,6 +14,8 @@ tints them: ``"star"`` (a bright core with four long and four short rays),
 
 from __future__ import annotations
 
+import functools
+import math
 import os
 from dataclasses import dataclass
 
@@ -223,6 +225,24 @@ def procedural_alpha(shape: str) -> np.ndarray:
         raise EmberError(f"sprite shape must be one of {', '.join(PROCEDURAL_SHAPES)}, a Texture or a Flipbook, "
                          f"got {shape!r}")
     return alpha.astype(np.float32)
+
+
+@functools.cache
+def support_radius(shape: str) -> float:
+    """Distance from the centre, in sprite radii, beyond which a procedural shape is exactly zero.
+
+    A bilinear sample (:meth:`engine.render.appearance.Appearance.coverage`)
+    reads the four texels around it, each within a texel's diagonal
+    (2√2 / S radii), so past the farthest texel holding alpha by that much
+    every sample is 0 and a pass may leave those pixels out unchanged.
+    ``"soft"`` is drawn analytically, (1 − d²)², which vanishes at 1.
+    """
+    if shape == "soft":
+        return 1.0
+    u, v = _grid()
+    alpha = procedural_alpha(shape)
+    farthest = float(np.sqrt(u * u + v * v)[alpha > 0.0].max())
+    return min(farthest + 2.0 * math.sqrt(2.0) / TEXTURE_SIZE, 1.0)
 
 
 def procedural_layers(shape: str) -> np.ndarray:

@@ -64,7 +64,7 @@ import taichi as ti
 
 from engine.render.appearance import Appearance
 from engine.render.framebuffer import SPAN, Framebuffer
-from engine.render.sprites import max_radius
+from engine.render.sprites import disc_columns, max_radius
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
 from engine.sim.kinds import dispatch
@@ -335,7 +335,11 @@ class TranslucentRenderer:
         if ti.static(not reduced):  # the spans the resolve must read (a clear pixel in them resolves as clear)
             self._mark_rows(y0, y1 + 1, x0, x1)
         for py in range(y0, y1 + 1):
-            for px in range(x0, x1 + 1):
+            first_x, last_x = x0, x1
+            if ti.static(kind.round):
+                first_x, last_x = disc_columns(centre.x, centre.y - (ti.f32(py) + 0.5) * factor, reach, x0, x1,
+                                               ti.f32(factor))
+            for px in range(first_x, last_x + 1):
                 held = vec4(0.0)
                 if ti.static(reduced):
                     held = self.reduced_over[row + py, px]
