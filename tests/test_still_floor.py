@@ -6,12 +6,26 @@ import numpy as np
 import pytest
 
 import engine
+from engine import Emitter, Floor, Mesh, ParticleKind, Plane, Point, Scene, Uniform
 from engine.app.discovery import load_scene
 from engine.render.camera import Camera
+from engine.render.framebuffer import SPAN
 from engine.render.geometry import GeometryRenderer
 from engine.sim.timing import NO_CLOCK
 
 WIDTH, HEIGHT, FRAMES = 128, 72, 14
+
+
+def tumbling_cubes() -> Scene:
+    """Mesh particles thrown up from a floor that they fall back onto, for a still camera."""
+    cube = ParticleKind("cube", look=Mesh("cube"), color=(0.8, 0.3, 0.2), size=0.15, rotation=Uniform(0.0, 6.0),
+                        spin=Uniform(2.0, 6.0))
+    return Scene(name="cubes", description="", kinds=(cube,), capacity=64,
+                 emitters=(Emitter("cube", shape=Point((0.0, 0.2, 0.0)), rate=40.0,
+                                   velocity=Uniform((-1.5, 2.0, -1.0), (1.5, 4.0, 1.0))),),
+                 colliders=(Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), elasticity=0.3),),
+                 camera=Camera(position=(0.0, 1.5, 6.0), look_at=(0.0, 0.8, 0.0), fov=50.0),
+                 floor=Floor(tile=1.0, extent=10.0))
 
 
 def frames(preset, monkeypatch, still: bool):
@@ -22,7 +36,8 @@ def frames(preset, monkeypatch, still: bool):
             draw = GeometryRenderer.draw
             patch.setattr(GeometryRenderer, "draw", lambda self, view, clock=NO_CLOCK, moved=True:
                           draw(self, view, clock, True))
-        world = engine.build(load_scene(preset), WIDTH, HEIGHT, seed=4)
+        scene = tumbling_cubes() if preset == "cubes" else load_scene(preset)
+        world = engine.build(scene, WIDTH, HEIGHT, seed=4)
         scene_camera = world.scene.camera
         aside = Camera(position=(2.0, 3.0, 7.0), look_at=(0.0, 1.0, 0.0), fov=45.0)
         images, cached = [], []
@@ -35,9 +50,10 @@ def frames(preset, monkeypatch, still: bool):
     return images, cached
 
 
-# A tube; a surface with a ball's shadow on the floor; smoke, whose translucent pass (at full and at
-# reduced resolution) marks the spans the resolve must draw over the backdrop's floor.
-@pytest.mark.parametrize("preset", ["rope", "cloth", "smoke"])
+# A tube; a surface with a ball's shadow on the floor; mesh particles; smoke, whose translucent pass
+# (at full and at reduced resolution) marks the spans the resolve must draw over the backdrop's floor.
+# Every kind of primitive marks the row spans it rasterises into, and the shade passes over the others.
+@pytest.mark.parametrize("preset", ["rope", "cloth", "cubes", "smoke"])
 def test_frames_with_the_still_floor_are_the_frames_drawn_anew(preset, monkeypatch):
     still, cached = frames(preset, monkeypatch, still=True)
     anew, never = frames(preset, monkeypatch, still=False)
@@ -60,3 +76,9 @@ def test_the_still_floor_shades_only_what_moves():
     # Pixels a primitive covered in the last frame are the only ones marked to get their floor back.
     dirty = geometry.floor_dirty.to_numpy()
     assert 0 < dirty.sum() < 0.2 * dirty.size
+    # The shade reads only the row spans the rasteriser reached in the last two frames: every dirty
+    # pixel lies in one of them, and they are a small part of the frame.
+    reached = geometry.raster_marks_before.to_numpy()
+    assert 0 < reached.sum() < 0.3 * reached.size
+    rows, columns = np.nonzero(dirty)
+    assert reached[rows, columns // SPAN].all()

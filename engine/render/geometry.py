@@ -38,7 +38,7 @@ import numpy as np
 import taichi as ti
 
 from engine.render.floor import FloorShader
-from engine.render.framebuffer import Framebuffer
+from engine.render.framebuffer import SPAN, Framebuffer, span_count
 from engine.render.instances import MeshInstances, check_ids, triangles_per_slot
 from engine.render.looks import Mesh, Surface, Tube
 from engine.render.view import NEAR, Raster, View, project, sample_ray
@@ -178,12 +178,15 @@ class GeometryRenderer:
     @staticmethod
     def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE, floor: bool = False) -> list:
         """The visibility buffer of a ``width`` × ``height`` image: each sample's key and depth; with a
-        ``floor``, each pixel's mark that it must get its floor back (the still floor, :meth:`draw`)."""
+        ``floor``, what the still floor (:meth:`draw`) keeps: each pixel's mark that it must get its floor
+        back, and each row span's marks that the rasteriser reached it this frame and the frame before."""
         samples = (height * supersample, width * supersample)
         spec = fields.FieldSpec
         layout = [(spec("visibility", ti.u64), samples), (spec("sample_depth", ti.f32), samples)]
         if floor:
-            layout.append((spec("floor_dirty", ti.u8), (height, width)))
+            spans = (height, span_count(width))
+            layout += [(spec("floor_dirty", ti.u8), (height, width)), (spec("raster_marks", ti.u8), spans),
+                       (spec("raster_marks_before", ti.u8), spans)]
         return layout
 
     @property
@@ -248,6 +251,8 @@ class GeometryRenderer:
             box = self.ball_box[b]
             x0, y0 = ti.max(box[0], 0), ti.max(box[1], 0)
             x1, y1 = ti.min(box[2], self.width - 1), ti.min(box[3], self.height - 1)
+            for y in range(y0, y1 + 1):
+                self._mark_samples(y, x0, x1)
             for y, x in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
                 t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
                 if t > 0.0:
@@ -291,6 +296,7 @@ class GeometryRenderer:
                         lo = ti.max(ti.floor(ti.min(s0, s1) - reach), 0.0)
                         hi = ti.min(ti.ceil(ti.max(s0, s1) + reach), vec2(self.width - 1, self.height - 1))
                         for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                            self._mark_samples(py, ti.i32(lo.x), ti.i32(hi.x))
                             for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
                                 t, distance, r = self._capsule(s0, s1, r0, r1, vec2(px + 0.5, py + 0.5))
                                 if distance < r:
@@ -298,6 +304,16 @@ class GeometryRenderer:
                                     bulge = radius * ti.sqrt(1.0 - (distance / r) ** 2)
                                     key = self._key(ti.max(axis_depth - bulge, NEAR), self.triangle_count + k)
                                     ti.atomic_min(self.visibility[py, px], key)
+
+    @ti.func
+    def _mark_samples(self, py: ti.i32, x0: ti.i32, x1: ti.i32):
+        """Mark the row spans holding samples ``x0`` to ``x1`` of sample row ``py`` as reached this frame
+        (for the still floor's :meth:`shade`; every thread that marks writes the same 1)."""
+        if ti.static(self.caches_floor):
+            if x0 <= x1:
+                s = ti.static(self.ss)
+                for span in range(self.framebuffer.span_of(x0 // s), self.framebuffer.span_of(x1 // s) + 1):
+                    self.raster_marks[py // s, span] = ti.u8(1)
 
     @ti.func
     def _clip_span(self, a: vec2, b: vec2, sign: ti.f32, y: ti.f32, x_min: ti.f32, x_max: ti.f32):
@@ -341,6 +357,7 @@ class GeometryRenderer:
                 x_min, x_max = self._clip_span(s0, s1, sign, y, x_min, x_max)
                 first = ti.max(ti.i32(ti.ceil(x_min - SPAN_SLACK - 0.5)), ti.i32(lo.x))
                 last = ti.min(ti.i32(ti.floor(x_max + SPAN_SLACK - 0.5)), ti.i32(hi.x))
+                self._mark_samples(py, first, last)
                 for px in range(first, last + 1):
                     inverse_depth = 1.0 / z0 + gradient.dot(vec2(px + 0.5, y) - s0)
                     key = self._key(1.0 / ti.max(inverse_depth, 1e-30), primitive)
@@ -479,7 +496,7 @@ class GeometryRenderer:
         return eye, right / focal, -up / focal
 
     @ti.kernel
-    def shade(self, view: View, cached: ti.i32):
+    def shade(self, view: View, cached: ti.i32, every_span: ti.i32):
         """Resolve each output pixel's samples, and the floor under them, into the framebuffer's geometry layer.
 
         The floor is never in the visibility buffer: each pixel's ray meets its
@@ -495,11 +512,25 @@ class GeometryRenderer:
         ``cached`` (the camera as in the last frame, the backdrop holding the
         floor: see :meth:`draw`): an empty pixel that was empty last frame
         holds its floor already and is left alone; each pixel a primitive
-        covers marks its span for the resolve.
+        covers marks its span for the resolve. Unless ``every_span`` (the
+        first such frame, when every pixel must get its floor back), a row
+        span the rasteriser reached neither this frame nor the one before
+        holds only such pixels, and is passed over without reading it.
         """
         fb = self.framebuffer
-        for y, x in fb.geometry_color:
-            self._shade_pixel(y, x, view, cached)
+        for y, span in ti.ndrange(fb.height, fb.spans):  # spans in parallel, each span's pixels in order
+            busy = 1
+            if ti.static(self.caches_floor and not self.counts_shading):
+                reached, reached_before = self.raster_marks[y, span], self.raster_marks_before[y, span]
+                if reached_before != reached:
+                    self.raster_marks_before[y, span] = reached
+                if reached:
+                    self.raster_marks[y, span] = ti.u8(0)
+                if every_span == 0 and reached == 0 and reached_before == 0:
+                    busy = 0
+            if busy:
+                for x in range(span * SPAN, ti.min(span * SPAN + SPAN, fb.width)):
+                    self._shade_pixel(y, x, view, cached)
 
     @ti.func
     def _shade_pixel(self, y: ti.i32, x: ti.i32, view: ti.template(), cached: ti.i32):
@@ -756,6 +787,7 @@ class GeometryRenderer:
         before (:meth:`shade`'s ``cached``); the frames are the same.
         """
         cached = self.caches_floor and not moved and self.view is not None
+        every_span = not (cached and self.cached)
         if cached and not self.cached:
             self.floor_dirty.fill(1)  # every pixel holds the moving camera's floor
             self.still_version += 1
@@ -763,4 +795,4 @@ class GeometryRenderer:
         with clock.stage("geometry: rasterise"):
             self.rasterize(view)  # mesh instances and tubes too: one launch
         with clock.stage("geometry: shade"):
-            self.shade(view, int(cached))
+            self.shade(view, int(cached), int(every_span))
