@@ -135,6 +135,8 @@ class GeometryRenderer:
             fields.fill(self.node_triangle, rows)
             self.node_normal = fields.vector(3, ti.f32, len(uvs))
             self.triangle_normal = fields.vector(3, ti.f32, self.triangle_count)
+            # Each triangle's corners on the sample grid, (x, y, view depth) a row, projected once a frame.
+            self.triangle_screen = fields.matrix(3, 3, ti.f32, self.triangle_count)
         if self.segment_count:
             fields.fill(self.segment_nodes, np.concatenate(segments).astype(np.int32))
             fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
@@ -262,6 +264,10 @@ class GeometryRenderer:
                 nodes = self.triangle_nodes[k]
                 w0, w1, w2 = p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]]
                 self.triangle_normal[k] = (w1 - w0).cross(w2 - w0)  # length = twice the area
+                s0, z0 = project(view, self.raster, w0)
+                s1, z1 = project(view, self.raster, w1)
+                s2, z2 = project(view, self.raster, w2)
+                self.triangle_screen[k] = ti.Matrix.rows([vec3(s0, z0), vec3(s1, z1), vec3(s2, z2)])
             for i in range(self.node_triangle_start.shape[0] - 1):
                 n = vec3(0.0)
                 for k in range(self.node_triangle_start[i], self.node_triangle_start[i + 1]):
@@ -415,12 +421,11 @@ class GeometryRenderer:
         (the quotient rule); the box is the bounding box of the footprint that
         this linearisation maps a ``footprint``-sided square to, as for the floor.
         """
-        p = self.pool
         nodes = self.triangle_nodes[k]
-        w0, w1, w2 = p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]]
-        s0, z0 = project(view, self.raster, w0)
-        s1, z1 = project(view, self.raster, w1)
-        s2, z2 = project(view, self.raster, w2)
+        corners = self.triangle_screen[k]  # as the rasteriser projected them this frame
+        s0, z0 = vec2(corners[0, 0], corners[0, 1]), corners[0, 2]
+        s1, z1 = vec2(corners[1, 0], corners[1, 1]), corners[1, 2]
+        s2, z2 = vec2(corners[2, 0], corners[2, 1]), corners[2, 2]
         b, _ok = self._barycentric(s0, s1, s2, q)
         weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
         total = weights.sum()
@@ -428,7 +433,8 @@ class GeometryRenderer:
         uv = (uv0 * weights[0] + uv1 * weights[1] + uv2 * weights[2]) / total
         n = (self.node_normal[nodes[0]] * weights[0] + self.node_normal[nodes[1]] * weights[1]
              + self.node_normal[nodes[2]] * weights[2]).normalized(1e-20)
-        if (w1 - w0).cross(w2 - w0).dot(view.eye - w0) * n.dot((w1 - w0).cross(w2 - w0)) < 0.0:
+        face = self.triangle_normal[k]  # (w1 − w0) × (w2 − w0)
+        if face.dot(view.eye - self.pool.position[nodes[0]]) * n.dot(face) < 0.0:
             n = -n  # two-sided: light the side facing the camera
         # The screen gradients of b, from the edge functions of _barycentric.
         area = self._edge(s0, s1, s2)
