@@ -9,6 +9,7 @@ from __future__ import annotations
 import taichi as ti
 from taichi._lib import core as _taichi_core
 
+from engine.app import source_positions
 from engine.errors import EmberError
 
 #: GPU backends in the order ``auto`` and ``gpu`` try them, each with the
@@ -47,7 +48,9 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
             else the CPU.
         threads: CPU worker threads (``None``: all cores). Results do not
             depend on it; the determinism tests vary it.
-        debug: Taichi's bounds-checked debug mode (slow).
+        debug: Taichi's bounds-checked debug mode (slow), with Taichi's full
+            source excerpts in its compile errors; otherwise those keep the
+            file and line only (:mod:`engine.app.source_positions`).
         kernel_profiler: Taichi's kernel profiler, which times every
             launch (``ember render --profile=kernels``; it slows launches).
 
@@ -62,4 +65,5 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
     if threads is not None:
         options["cpu_max_num_threads"] = threads
     ti.init(arch=_choose_arch(arch), **options)
+    source_positions.use_short_positions(not debug)
     return ti.lang.impl.current_cfg().arch.name
