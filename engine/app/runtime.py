@@ -9,7 +9,7 @@ from __future__ import annotations
 import taichi as ti
 from taichi._lib import core as _taichi_core
 
-from engine.app import source_positions
+from engine.app import taichi_frontend
 from engine.errors import EmberError
 
 #: GPU backends in the order ``auto`` and ``gpu`` try them, each with the
@@ -50,7 +50,7 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
             depend on it; the determinism tests vary it.
         debug: Taichi's bounds-checked debug mode (slow), with Taichi's full
             source excerpts in its compile errors; otherwise those keep the
-            file and line only (:mod:`engine.app.source_positions`).
+            file and line only (:mod:`engine.app.taichi_frontend`).
         kernel_profiler: Taichi's kernel profiler, which times every
             launch (``ember render --profile=kernels``; it slows launches).
 
@@ -65,5 +65,5 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
     if threads is not None:
         options["cpu_max_num_threads"] = threads
     ti.init(arch=_choose_arch(arch), **options)
-    source_positions.use_short_positions(not debug)
+    taichi_frontend.lighten(full_positions=debug)
     return ti.lang.impl.current_cfg().arch.name
