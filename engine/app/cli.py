@@ -27,6 +27,7 @@ from engine.report import write_report
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
 from engine.sim.pool import BOOKKEEPING_BYTES, CATALOG
+from engine.sim.precision import PRECISIONS
 
 #: Entry-point group of commands that other packages add (``ember bench``).
 COMMANDS_GROUP = "ember.commands"
@@ -95,6 +96,8 @@ def _add_playback_options(parser, default_size: str) -> None:
     parser.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
     parser.add_argument("--arch", default="auto", help=f"{', '.join(ARCHES)} (default auto)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    parser.add_argument("--precision", choices=list(PRECISIONS), default="f32",
+                        help="float type of the simulation: f32 (default) or f64")
     parser.add_argument("--substeps", default="auto",
                         help="substeps per frame, or auto (default): enough for the stiffest spring's stability bound")
     parser.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",

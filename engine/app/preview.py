@@ -64,6 +64,7 @@ class PreviewJob:
     arch: str
     threads: int | None
     integrator: str | None
+    precision: str = "f32"  # the simulation's float type (engine.sim.precision)
 
 
 def prepare(args) -> PreviewJob:
@@ -86,7 +87,8 @@ def prepare(args) -> PreviewJob:
         problems += error.problems
     raise_all(problems)
     frames = args.frames or max(1, round(scene.duration * scene.fps))
-    return PreviewJob(scene, width, height, args.seed, frames, args.arch, args.threads, args.integrator)
+    return PreviewJob(scene, width, height, args.seed, frames, args.arch, args.threads, args.integrator,
+                      getattr(args, "precision", "f32"))
 
 
 def to_gui(image: np.ndarray) -> np.ndarray:
@@ -100,7 +102,7 @@ def run(job: PreviewJob, limit: int | None = None) -> int:
     Args:
         limit: quit after this many frames have been shown (``None``: only on a key).
     """
-    backend = runtime.init(job.arch, threads=job.threads)
+    backend = runtime.init(job.arch, threads=job.threads, precision=job.precision)
     options = {"integrator": job.integrator} if job.integrator else {}
     world = build(job.scene, job.width, job.height, seed=job.seed, **options)
     with tempfile.TemporaryDirectory(prefix="ember-preview-") as folder:

@@ -78,6 +78,7 @@ class RenderJob:
     overwrite: bool
     resume_from: Path | None  # the checkpoint to continue from
     integrator: str | None = None
+    precision: str = "f32"  # the simulation's float type, "f32" or "f64" (engine.sim.precision)
     format: str = "png"  # a key of engine.outputs.FORMATS
     sheet: Path | None = None  # where the contact sheet goes, if one is asked for
     transparent: bool = False  # RGBA frames without the background
@@ -401,6 +402,7 @@ def prepare(args) -> RenderJob:
                      arch=args.arch, threads=args.threads, progress=not args.quiet,
                      checkpoint_every=checkpoint_every, overwrite=args.overwrite,
                      resume_from=outputs.checkpoint_path(name, out) if args.resume else None, integrator=integrator,
+                     precision=getattr(args, "precision", "f32"),
                      format=name, sheet=sheet, transparent=transparent, profile=getattr(args, "profile", None),
                      exr_layers=exr_layers,
                      exr_compression=getattr(args, "exr_compression", None) or exr.DEFAULT_COMPRESSION,
@@ -458,7 +460,8 @@ def render(job: RenderJob, stop=None, recorders=(), announce: bool = True):
         recorders: more recorders for :func:`render_sequence` beside the job's cache.
         announce: print the line that says what is rendered where.
     """
-    backend = runtime.init(job.arch, threads=job.threads, kernel_profiler=job.profile == "kernels")
+    backend = runtime.init(job.arch, threads=job.threads, kernel_profiler=job.profile == "kernels",
+                           precision=job.precision)
     options = {"integrator": job.integrator} if job.integrator else {}
     if job.cache is not None:
         options["attributes"] = usd_cache.NEEDED_ATTRIBUTES

@@ -10,6 +10,7 @@ import taichi as ti
 from taichi._lib import core as _taichi_core
 
 from engine.errors import EmberError
+from engine.sim.precision import PRECISIONS
 
 #: GPU backends in the order ``auto`` and ``gpu`` try them, each with the
 #: probe that says whether its driver loads. OpenGL is left out on purpose:
@@ -39,7 +40,8 @@ def _choose_arch(arch: str):
     raise EmberError(f"arch {arch!r} is not available on this machine (try --arch cpu)")
 
 
-def init(arch: str = "auto", threads: int | None = None, debug: bool = False, kernel_profiler: bool = False) -> str:
+def init(arch: str = "auto", threads: int | None = None, debug: bool = False, kernel_profiler: bool = False,
+         precision: str = "f32") -> str:
     """Start Taichi on the chosen backend with the offline kernel cache on.
 
     Args:
@@ -50,6 +52,10 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
         debug: Taichi's bounds-checked debug mode (slow).
         kernel_profiler: Taichi's kernel profiler, which times every
             launch (``ember render --profile=kernels``; it slows launches).
+        precision: ``"f32"`` (default) or ``"f64"``: the float type of every
+            simulation field and kernel (Taichi's ``default_fp``; see
+            :mod:`engine.sim.precision`). Calling :func:`init` again with the
+            other one starts a new Taichi program: build worlds after it.
 
     Returns:
         The name of the backend actually running (``"x64"``, ``"cuda"``, ...).
@@ -58,7 +64,10 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
         raise EmberError(f"unknown arch {arch!r}; choose one of {', '.join(ARCHES)}")
     if threads is not None and threads < 1:
         raise EmberError(f"threads must be at least 1, got {threads}")
-    options = {"offline_cache": True, "debug": debug, "log_level": ti.WARN, "kernel_profiler": kernel_profiler}
+    if precision not in PRECISIONS:
+        raise EmberError(f"unknown precision {precision!r}; choose f32 or f64")
+    options = {"default_fp": PRECISIONS[precision], "offline_cache": True, "debug": debug, "log_level": ti.WARN,
+               "kernel_profiler": kernel_profiler}
     if threads is not None:
         options["cpu_max_num_threads"] = threads
     ti.init(arch=_choose_arch(arch), **options)

@@ -114,7 +114,8 @@ def kept_frames(directory: Path, recorded: dict) -> dict:
 def _settings(job: render_job.RenderJob) -> dict:
     return {"scene": scene_digest(job.scene), "width": job.width, "height": job.height,
             "seed": job.seed if job.seed is not None else job.scene.seed, "frames": job.frames,
-            "transparent": job.transparent, "integrator": job.integrator}
+            "transparent": job.transparent, "integrator": job.integrator,
+            "precision": job.precision}
 
 
 def _base_render(args, **changes):
@@ -204,12 +205,12 @@ _resident: dict = {}
 def _world_for(scene, settings: dict, threads: int, arch: str):
     """A world built from ``scene`` and ``settings`` in this process: the resident one when it fits."""
     key = (scene_digest(scene), settings["width"], settings["height"], settings["seed"], settings["integrator"],
-           threads, arch)
+           settings.get("precision", "f32"), threads, arch)
     program = ti.lang.impl.get_runtime().prog
     if _resident.get("key") == key and _resident.get("program") is program and program is not None:
         return _resident["world"]
     _resident.clear()
-    runtime.init(arch, threads=threads)
+    runtime.init(arch, threads=threads, precision=settings.get("precision", "f32"))
     options = {"integrator": settings["integrator"]} if settings["integrator"] else {}
     world = build(scene, settings["width"], settings["height"], seed=settings["seed"], **options)
     _resident.update(key=key, program=ti.lang.impl.get_runtime().prog, world=world)
@@ -270,7 +271,7 @@ def execute(job: SplitJob) -> int:
                 "chunks": []}
     missing = [i for i in range(r.frames) if frame_path(out, i).name not in job.kept]
     chunks = plan_chunks(missing, job.chunk)
-    backend = runtime.init(r.arch, threads=job.threads)
+    backend = runtime.init(r.arch, threads=job.threads, precision=r.precision)
     options = {"integrator": r.integrator} if r.integrator else {}
     world = build(r.scene, r.width, r.height, seed=r.seed, **options)
     verb = f"resuming {r.scene.name}: {len(missing)} of" if job.resume else f"rendering {r.scene.name}:"

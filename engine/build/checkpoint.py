@@ -39,6 +39,7 @@ import taichi as ti
 
 from engine.errors import EmberError, raise_all
 from engine.scene.params import scene_digest
+from engine.sim import precision
 
 #: The file name ``ember render --checkpoint-every`` writes into the output folder.
 CHECKPOINT_NAME = "checkpoint.npz"
@@ -48,7 +49,7 @@ CHECKPOINT_NAME = "checkpoint.npz"
 FORMAT_VERSION = 2
 
 #: Settings a world is built with that a checkpoint must match.
-SETTINGS = ("scene", "width", "height", "seed", "integrator")
+SETTINGS = ("scene", "width", "height", "seed", "integrator", "precision")
 
 #: Names of missing or extra fields listed in a refusal before "and N more".
 LISTED_NAMES = 3
@@ -58,13 +59,15 @@ _FIELD_PREFIX = "field:"
 
 
 def world_settings(world) -> dict:
-    """What ``world`` was built from: its scene's digest, image size, seed and integrator."""
+    """What ``world`` was built from: its scene's digest, image size, seed, integrator and float
+    precision (``"f32"`` or ``"f64"``: a state of one cannot continue in the other)."""
     return {
         "scene": scene_digest(world.scene),
         "width": int(world.width),
         "height": int(world.height),
         "seed": int(world.seed[None]),
         "integrator": world.integrator.name,
+        "precision": precision.current(),
     }
 
 

@@ -13,8 +13,6 @@ and self-collision lists.
 
 from __future__ import annotations
 
-import taichi as ti
-
 from engine.errors import EmberError
 from engine.render.appearance import KindLook
 from engine.render.bloom import BloomStage
@@ -70,7 +68,7 @@ def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:
     custom: dict[str, Attribute] = {}
     for kind in scene.kinds:
         for name, dist in kind.attributes.items():
-            attribute = Attribute(dist.dim, ti.f32, "", f"custom, declared by {kind.name}")
+            attribute = Attribute(dist.dim, float, "", f"custom, declared by {kind.name}")
             if name in custom and custom[name].dim != attribute.dim:
                 raise EmberError(f"attribute {name!r} is declared with different sizes by two kinds")
             custom.setdefault(name, attribute)

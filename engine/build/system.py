@@ -21,6 +21,8 @@ from engine.scene.spec import ParticleKind, Scene
 from engine.sim.collide import Plane
 from engine.sim.forces import Air, Attractor, Drag
 from engine.sim.integrate import DEFAULT_INTEGRATOR
+from engine.sim.precision import current as current_precision
+from engine.sim.precision import numpy_dtype
 from engine.sim.springs.network import Pin, SpringNetwork
 
 
@@ -39,13 +41,20 @@ class System:
         pinned: indices of particles held in place.
         integrator: a name from :data:`engine.sim.integrate.INTEGRATORS`.
         dt: the step [s].
+        precision: ``"f32"`` or ``"f64"``, the float type the system is
+            expected to run in; it is the running program's
+            (:func:`engine.init`), so a different one is refused. ``None``:
+            whatever runs.
     """
 
     def __init__(self, positions, velocities=None, masses=1.0, springs=None, rest_lengths=None, stiffness=0.0,
                  damping=0.0, gravity=(0.0, 0.0, 0.0), drag=0.0, attractors=(), planes=(), pinned=(),
-                 integrator=DEFAULT_INTEGRATOR, dt=1e-3):
+                 integrator=DEFAULT_INTEGRATOR, dt=1e-3, precision=None):
         if not dt > 0:
             raise EmberError(f"dt must be > 0, got {dt}")
+        if precision is not None and precision != current_precision():
+            raise EmberError(f"System(precision={precision!r}) needs engine.init(precision={precision!r}) first; "
+                             f"Taichi runs {current_precision()}")
         springs = np.zeros((0, 2), np.int64) if springs is None else springs
         network = SpringNetwork("body", np.asarray(positions, float), springs, stiffness=stiffness, damping=damping,
                                 rest_lengths=rest_lengths, masses=masses, velocities=velocities,
@@ -73,7 +82,7 @@ class System:
     def set_stiffness(self, stiffness) -> None:
         """Give every spring a new k_s [N/m] (scalar or (m,)); keeps the compiled kernels."""
         self.stiffness = np.broadcast_to(np.asarray(stiffness, float), self.stiffness.shape).copy()
-        self.stage.spring_k.from_numpy(self.stiffness.astype(np.float32))
+        self.stage.spring_k.from_numpy(self.stiffness.astype(numpy_dtype()))
 
     def reset(self) -> None:
         """Back to the initial state at t = 0 (no recompilation)."""
@@ -89,6 +98,11 @@ class System:
         self.stage.run(self.time, self.dt, int(steps))
         self.steps += int(steps)
         self.time = self.steps * self.dt
+
+    @property
+    def precision(self) -> str:
+        """``"f32"`` or ``"f64"``: the float type its state is stepped in."""
+        return current_precision()
 
     def positions(self) -> np.ndarray:
         """(n, 3) float64 positions [m] in insertion order."""

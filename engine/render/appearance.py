@@ -97,17 +97,17 @@ class Appearance:
         self.has_tables = bool(rows)
         self.has_atlas = bool(layers)
         if rows:
-            self.tables = fields.vector(3, ti.f32, shape=(len(rows), TABLE_SIZE + 1))
+            self.tables = fields.vector(3, float, shape=(len(rows), TABLE_SIZE + 1))
             fields.fill(self.tables, np.stack(rows).astype(np.float32))
         if layers:
             atlas = np.concatenate(layers)
-            self.atlas = fields.vector(4, ti.f32, shape=atlas.shape[:3])
+            self.atlas = fields.vector(4, float, shape=atlas.shape[:3])
             fields.fill(self.atlas, atlas.astype(np.float32))
 
     # -- per particle -------------------------------------------------------
 
     @ti.func
-    def life_fraction(self, i: ti.i32) -> ti.f32:
+    def life_fraction(self, i: ti.i32) -> float:
         """Normalised age in [0, 1] (0 for kinds that do not age)."""
         a = 0.0
         if ti.static(self.pool.has_age):
@@ -115,14 +115,14 @@ class Appearance:
         return a
 
     @ti.func
-    def _table(self, row: ti.template(), a: ti.f32) -> vec3:
+    def _table(self, row: ti.template(), a: float) -> vec3:
         u = a * TABLE_SIZE
         k = ti.min(ti.i32(u), TABLE_SIZE - 1)
         f = u - k
         return self.tables[row, k] * (1.0 - f) + self.tables[row, k + 1] * f
 
     @ti.func
-    def light(self, i: ti.i32, kind: ti.template(), a: ti.f32):
+    def light(self, i: ti.i32, kind: ti.template(), a: float):
         """The particle's colour (linear RGB, HDR) and its opacity/brightness factor at age ``a``."""
         color = vec3(0.0)
         if ti.static(kind.has_constant_color):
@@ -142,7 +142,7 @@ class Appearance:
         return color * kind.look.intensity, opacity
 
     @ti.func
-    def radius(self, i: ti.i32, kind: ti.template(), a: ti.f32) -> ti.f32:
+    def radius(self, i: ti.i32, kind: ti.template(), a: float) -> float:
         """World radius [m] at age ``a``."""
         size = 0.0
         if ti.static(kind.has_constant_size):
@@ -156,7 +156,7 @@ class Appearance:
         return size
 
     @ti.func
-    def angle(self, i: ti.i32) -> ti.f32:
+    def angle(self, i: ti.i32) -> float:
         """Drawn orientation [rad]: rotation + spin · age."""
         theta = 0.0
         if ti.static(self.pool.has_rotation):
@@ -166,7 +166,7 @@ class Appearance:
         return theta
 
     @ti.func
-    def frame(self, i: ti.i32, kind: ti.template(), a: ti.f32):
+    def frame(self, i: ti.i32, kind: ti.template(), a: float):
         """Atlas layers to show (first, second) and the weight of the second."""
         first, second, w = kind.layer_base, kind.layer_base, 0.0
         if ti.static(kind.layer_count > 1):
@@ -193,7 +193,7 @@ class Appearance:
         return first, second, w
 
     @ti.func
-    def _texel(self, layer: ti.i32, u: ti.f32, v: ti.f32) -> vec4:
+    def _texel(self, layer: ti.i32, u: float, v: float) -> vec4:
         """Bilinear sample of a layer at (u, v) in [-1, 1]² (v up); zero outside."""
         s = ti.static(TEXTURE_SIZE)
         tx = (u + 1.0) * 0.5 * s - 0.5
@@ -211,8 +211,8 @@ class Appearance:
         return out
 
     @ti.func
-    def coverage(self, kind: ti.template(), offset: vec2, cos_t: ti.f32, sin_t: ti.f32, frame_a: ti.i32,
-                 frame_b: ti.i32, frame_w: ti.f32) -> vec4:
+    def coverage(self, kind: ti.template(), offset: vec2, cos_t: float, sin_t: float, frame_a: ti.i32,
+                 frame_b: ti.i32, frame_w: float) -> vec4:
         """Premultiplied RGBA of the sprite's image at ``offset`` (in units of its radius, y up)."""
         out = vec4(0.0)
         if ti.static(kind.textured):

@@ -110,12 +110,12 @@ class BloomStage:
         tight, wide = _level_shapes(width, height)
         tight_weights, wide_weights = _level_weights(bloom, height)
         spec, rgb = fields.FieldSpec, (3,)
-        return [(spec("tight", ti.f32, rgb), tight), (spec("tight_blur", ti.f32, rgb), tight),
+        return [(spec("tight", float, rgb), tight), (spec("tight_blur", float, rgb), tight),
                 # Whether any of the 2 x 2 texels a fine pixel reads from glows: most of
                 # a frame does not, and there the resolve skips the bilinear read.
                 (spec("lit", ti.u8), tight),
-                (spec("wide", ti.f32, rgb), wide), (spec("wide_blur", ti.f32, rgb), wide),
-                (spec("tight_weights", ti.f32), len(tight_weights)), (spec("wide_weights", ti.f32), len(wide_weights))]
+                (spec("wide", float, rgb), wide), (spec("wide_blur", float, rgb), wide),
+                (spec("tight_weights", float), len(tight_weights)), (spec("wide_weights", float), len(wide_weights))]
 
     def stage_names(self) -> list[str]:
         return [f"render: bloom above {self.threshold:g}, two blurs at 1/{STEP} and 1/{STEP * STEP} size"]
@@ -125,7 +125,7 @@ class BloomStage:
         self._run(exposure)
 
     @ti.kernel
-    def _run(self, exposure: ti.f32):
+    def _run(self, exposure: float):
         # Taichi orders the top-level loops of a kernel: each reads what the ones before completed.
         fb = self.framebuffer
         for y, x in self.tight:
@@ -204,8 +204,8 @@ class BloomStage:
         xs, ys = ti.max(x - half, 0), ti.max(y - half, 0)
         x0, y0 = ti.min(xs // STEP, w - 1), ti.min(ys // STEP, h - 1)
         x1, y1 = ti.min(x0 + 1, w - 1), ti.min(y0 + 1, h - 1)
-        fx = (ti.f32(xs % STEP) + 0.5) / STEP
-        fy = (ti.f32(ys % STEP) + 0.5) / STEP
+        fx = (float(xs % STEP) + 0.5) / STEP
+        fy = (float(ys % STEP) + 0.5) / STEP
         top = level[y0, x0] * (1.0 - fx) + level[y0, x1] * fx
         bottom = level[y1, x0] * (1.0 - fx) + level[y1, x1] * fx
         return top * (1.0 - fy) + bottom * fy

@@ -67,4 +67,4 @@ class DepthLayer:
                 opacity, mean = self.translucent.take_depth(y, x)
                 if opacity >= SPRITE_DEPTH_OPACITY:
                     depth = ti.min(depth, mean)
-            out[y, x] = depth
+            out[y, x] = ti.cast(depth, ti.f32)

@@ -53,7 +53,7 @@ class DrawnLooks:
         return color, opacity, radius
 
     @ti.func
-    def _size(self, i: ti.i32, kind: ti.template()) -> ti.f32:
+    def _size(self, i: ti.i32, kind: ti.template()) -> float:
         size = 0.0
         if ti.static(kind.has_constant_size):
             size = kind.size

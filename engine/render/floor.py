@@ -28,11 +28,11 @@ class FloorShader:
         self.pattern = floor.pattern.filtered_func()
         self.light_direction, self.light_intensity, self.ambient = light.direction, light.intensity, light.ambient
         self.balls = balls
-        self.fade_table = fields.scalar(ti.f32, FADE_SIZE + 2)
+        self.fade_table = fields.scalar(float, FADE_SIZE + 2)
         fields.fill(self.fade_table, np.exp(-np.arange(FADE_SIZE + 2) * (FADE_RANGE / FADE_SIZE)).astype(np.float32))
 
     @ti.func
-    def distance(self, ray: vec3, eye: vec3) -> ti.f32:
+    def distance(self, ray: vec3, eye: vec3) -> float:
         """View depth where ``ray`` (unit depth along forward) meets the floor plane, or -1 if it does not."""
         t = -1.0
         if ray.y * (self.height - eye.y) > 0.0:
@@ -40,7 +40,7 @@ class FloorShader:
         return t
 
     @ti.func
-    def albedo(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3, eye: vec3) -> vec3:
+    def albedo(self, ray: vec3, t: float, step_x: vec3, step_y: vec3, eye: vec3) -> vec3:
         """The floor pattern's mean over the footprint of a cell whose ray ``ray`` meets the floor at depth ``t``.
 
         ``step_x``, ``step_y``: the change of the ray across the cell. The ground
@@ -59,7 +59,7 @@ class FloorShader:
         return self.pattern((centre - half) * inverse_tile, (centre + half) * inverse_tile)
 
     @ti.func
-    def light(self, ground: vec3, eye: vec3) -> ti.f32:
+    def light(self, ground: vec3, eye: vec3) -> float:
         """The factor that lights the floor's albedo at world point ``ground``: diffuse, ambient and ball shadows.
 
         The floor's normal is constant, so the light is a factor on the albedo,
@@ -84,7 +84,7 @@ class FloorShader:
         return factor
 
     @ti.func
-    def footprint_reach(self, ray: vec3, t: ti.f32, step_x: vec3, step_y: vec3) -> ti.f32:
+    def footprint_reach(self, ray: vec3, t: float, step_x: vec3, step_y: vec3) -> float:
         """A bound [m] on how far a pixel's samples' ground points lie from its centre's (see :meth:`albedo`).
 
         The samples sit a quarter pixel off the centre along each axis, so the
@@ -97,7 +97,7 @@ class FloorShader:
         return 0.5 * (along_x.norm() + along_y.norm())
 
     @ti.func
-    def near_shadow_edge(self, ground: vec3, reach: ti.f32) -> bool:
+    def near_shadow_edge(self, ground: vec3, reach: float) -> bool:
         """Whether a ball's shadow edge may pass within ``reach`` [m] of the floor point ``ground``.
 
         Both tests of :meth:`light`, the distance from the ball's axis
@@ -115,7 +115,7 @@ class FloorShader:
         return near
 
     @ti.func
-    def fade(self, ground: vec3, eye: vec3) -> ti.f32:
+    def fade(self, ground: vec3, eye: vec3) -> float:
         """The floor's share left at ``ground`` after fading into the background with distance.
 
         The fade is what keeps the horizon, where squares shrink below a pixel,

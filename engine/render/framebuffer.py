@@ -124,12 +124,12 @@ class Framebuffer:
         if geometry:
             # The opaque layer (:mod:`engine.render.geometry`): colour premultiplied
             # by coverage, and the share of each pixel it covers.
-            layout += [(spec("geometry_color", ti.f32, (3,)), pixels), (spec("geometry_coverage", ti.f32), pixels)]
+            layout += [(spec("geometry_color", float, (3,)), pixels), (spec("geometry_coverage", float), pixels)]
         if over:
-            layout.append((spec("over", ti.f32, (4,)), pixels))
+            layout.append((spec("over", float, (4,)), pixels))
         layout += [(spec("lit", ti.u8), (height, span_count(width))),
-                   (spec("srgb_table", ti.f32), SRGB_TABLE_SIZE + 1),
-                   (spec("background_levels", ti.f32, (3,)), height), (spec("tone", ti.f32), TONE_SIZE + 1)]
+                   (spec("srgb_table", float), SRGB_TABLE_SIZE + 1),
+                   (spec("background_levels", float, (3,)), height), (spec("tone", float), TONE_SIZE + 1)]
         return layout
 
     def attach_still_layer(self, layer) -> None:
@@ -179,7 +179,7 @@ class Framebuffer:
         """
         light = vec3(0.0)
         if lit:
-            light = ti.cast(self.accum[y, x], ti.f32) / FIXED_ONE
+            light = ti.cast(self.accum[y, x], float) / FIXED_ONE
         through = 1.0
         if ti.static(self.has_geometry):
             light += self.geometry_color[y, x]
@@ -216,9 +216,9 @@ class Framebuffer:
             if x < TONE_LOWEST:
                 out[k] = self.tone[0] * (x / TONE_LOWEST)  # the curve is linear down there
             else:
-                bits = ti.min(ti.bit_cast(x, ti.i32), TONE_HIGH) - TONE_LOW
+                bits = ti.min(ti.bit_cast(ti.cast(x, ti.f32), ti.i32), TONE_HIGH) - TONE_LOW
                 i = bits >> TONE_SHIFT
-                f = ti.cast(bits & ((1 << TONE_SHIFT) - 1), ti.f32) * (1.0 / (1 << TONE_SHIFT))
+                f = ti.cast(bits & ((1 << TONE_SHIFT) - 1), float) * (1.0 / (1 << TONE_SHIFT))
                 out[k] = self.tone[i] * (1.0 - f) + self.tone[ti.min(i + 1, TONE_SIZE)] * f
         return out
 
@@ -254,11 +254,11 @@ class Framebuffer:
     @ti.func
     def _dithered(self, y: ti.i32, x: ti.i32, levels: vec3) -> vec3:
         """8-bit levels with a dither of ±0.5 LSB from a hash of the pixel: deterministic, kills banding."""
-        noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), ti.f32) / 16777216.0 - 0.5
+        noise = ti.cast(mix32(ti.u32(y * self.width + x)) >> ti.u32(8), float) / 16777216.0 - 0.5
         return ti.math.clamp(levels + 0.5 + noise, 0.0, 255.0)
 
     @ti.func
-    def _store(self, image: ti.template(), y: ti.i32, x: ti.i32, levels: vec3, alpha: ti.f32,
+    def _store(self, image: ti.template(), y: ti.i32, x: ti.i32, levels: vec3, alpha: float,
                transparent: ti.i32):
         shown = self._dithered(y, x, levels)
         for k in ti.static(range(3)):
@@ -267,10 +267,10 @@ class Framebuffer:
             image[y, x, 3] = ti.cast(ti.math.clamp(alpha * 255.0 + 0.5, 0.0, 255.0), ti.u8)
 
     @ti.kernel
-    def _paint_backdrop(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32,
+    def _paint_backdrop(self, bottom: vec3, top: vec3, exposure: float, transparent: ti.i32,
                         image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
         for y in range(self.height):
-            t = 1.0 - (ti.f32(y) + 0.5) / self.height
+            t = 1.0 - (float(y) + 0.5) / self.height
             self.background_levels[y] = self._display((bottom + (top - bottom) * t) * exposure)
         for y, x in ti.ndrange(self.height, self.width):
             # Over nothing a transparent pixel is black and clear (see _resolve_pixel).
@@ -280,7 +280,7 @@ class Framebuffer:
             self._store(image, y, x, levels, 0.0, transparent)
 
     @ti.kernel
-    def _paint_still(self, layer: ti.template(), view: View, bottom: vec3, top: vec3, exposure: ti.f32,
+    def _paint_still(self, layer: ti.template(), view: View, bottom: vec3, top: vec3, exposure: float,
                      image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
         """Draw ``layer``'s floor over the background of an opaque backdrop, each pixel as
         :meth:`_resolve_pixel` would with nothing else in it."""
@@ -295,12 +295,12 @@ class Framebuffer:
                 through *= held.w
             glow = vec3(0.0)
             if not (light.max() == 0.0 and through == 1.0 and glow.max() == 0.0):
-                t = 1.0 - (ti.f32(y) + 0.5) / self.height
+                t = 1.0 - (float(y) + 0.5) / self.height
                 background = bottom + (top - bottom) * t
                 self._store(image, y, x, self._display((light + background * through) * exposure + glow), 1.0, 0)
 
     @ti.kernel
-    def _resolve(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32, still: ti.i32,
+    def _resolve(self, bottom: vec3, top: vec3, exposure: float, transparent: ti.i32, still: ti.i32,
                  image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
         for y, s in ti.ndrange(self.height, self.spans):  # spans in parallel, each span's pixels in order
             begin, end = s * SPAN, ti.min(s * SPAN + SPAN, self.width)
@@ -324,7 +324,7 @@ class Framebuffer:
 
     @ti.func
     def _resolve_pixel(self, y: ti.i32, x: ti.i32, lit: ti.i32, bottom: ti.template(), top: ti.template(),
-                       exposure: ti.f32, transparent: ti.i32, image: ti.template()):
+                       exposure: float, transparent: ti.i32, image: ti.template()):
         """Write pixel (y, x) unless it shows the background alone (the backdrop has it), and clear it."""
         light, through = self._layers(y, x, lit)
         glow = vec3(0.0)
@@ -351,7 +351,7 @@ class Framebuffer:
             # not copied at the call) rather than once per span: fast math then
             # sums gradient and light in the order it always has, and frames
             # stay bit-identical to those the resolve made before the backdrop.
-            t = 1.0 - (ti.f32(y) + 0.5) / self.height
+            t = 1.0 - (float(y) + 0.5) / self.height
             background = bottom + (top - bottom) * t
             self._store(image, y, x, self._display((light + background * through) * exposure + glow), 1.0,
                         transparent)
@@ -387,7 +387,7 @@ class Framebuffer:
                                  glow if split else np.zeros((1, 1, 3), np.float32))
 
     @ti.kernel
-    def _resolve_linear(self, bottom: vec3, top: vec3, exposure: ti.f32, transparent: ti.i32, split: ti.i32,
+    def _resolve_linear(self, bottom: vec3, top: vec3, exposure: float, transparent: ti.i32, split: ti.i32,
                         rgba: ti.types.ndarray(dtype=ti.f32, ndim=3), glow_out: ti.types.ndarray(dtype=ti.f32, ndim=3)):
         for y, x in ti.ndrange(self.height, self.width):
             light, through = self._layers(y, x, 1)
@@ -397,17 +397,17 @@ class Framebuffer:
             color = light * exposure
             alpha = 1.0 - through
             if not transparent:
-                t = 1.0 - (ti.f32(y) + 0.5) / self.height
+                t = 1.0 - (float(y) + 0.5) / self.height
                 color = (light + (bottom + (top - bottom) * t) * through) * exposure
                 alpha = 1.0
             if split:
                 for k in ti.static(range(3)):
-                    glow_out[y, x, k] = glow[k]
+                    glow_out[y, x, k] = ti.cast(glow[k], ti.f32)
             else:
                 color += glow
             for k in ti.static(range(3)):
-                rgba[y, x, k] = color[k]
-            rgba[y, x, 3] = alpha
+                rgba[y, x, k] = ti.cast(color[k], ti.f32)
+            rgba[y, x, 3] = ti.cast(alpha, ti.f32)
             self.accum[y, x] = ti.Vector([0, 0, 0])
             if ti.static(self.has_over):
                 self.over[y, x] = ti.math.vec4(0.0, 0.0, 0.0, 1.0)

@@ -133,12 +133,12 @@ class GeometryRenderer:
             fields.fill(self.node_triangle_start, start)
             self.node_triangle = fields.scalar(ti.i32, max(len(rows), 1))
             fields.fill(self.node_triangle, rows)
-            self.node_normal = fields.vector(3, ti.f32, len(uvs))
-            self.triangle_normal = fields.vector(3, ti.f32, self.triangle_count)
+            self.node_normal = fields.vector(3, float, len(uvs))
+            self.triangle_normal = fields.vector(3, float, self.triangle_count)
         if self.segment_count:
             fields.fill(self.segment_nodes, np.concatenate(segments).astype(np.int32))
             fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
-        self.node_uv = fields.vector(2, ti.f32, len(uvs))
+        self.node_uv = fields.vector(2, float, len(uvs))
         fields.fill(self.node_uv, uvs)
         fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample,
                                                  floor=floor is not None))
@@ -181,7 +181,7 @@ class GeometryRenderer:
         ``floor``, each pixel's mark that it must get its floor back (the still floor, :meth:`draw`)."""
         samples = (height * supersample, width * supersample)
         spec = fields.FieldSpec
-        layout = [(spec("visibility", ti.u64), samples), (spec("sample_depth", ti.f32), samples)]
+        layout = [(spec("visibility", ti.u64), samples), (spec("sample_depth", float), samples)]
         if floor:
             layout.append((spec("floor_dirty", ti.u8), (height, width)))
         return layout
@@ -205,11 +205,13 @@ class GeometryRenderer:
     # -- helpers --------------------------------------------------------------
 
     @ti.func
-    def _key(self, depth: ti.f32, primitive: ti.i32) -> ti.u64:
-        return (ti.cast(ti.bit_cast(depth, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(primitive, ti.u64)
+    def _key(self, depth: float, primitive: ti.i32) -> ti.u64:
+        # The depth sorts as its float32 bits (positive floats order as their bits), whatever the precision.
+        bits = ti.bit_cast(ti.cast(depth, ti.f32), ti.u32)
+        return (ti.cast(bits, ti.u64) << ti.u64(32)) | ti.cast(primitive, ti.u64)
 
     @ti.func
-    def _edge(self, a: vec2, b: vec2, p: vec2) -> ti.f32:
+    def _edge(self, a: vec2, b: vec2, p: vec2) -> float:
         return (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)
 
     @ti.func
@@ -221,7 +223,7 @@ class GeometryRenderer:
         return b, ti.abs(area) > 1e-12
 
     @ti.func
-    def _capsule(self, s0: vec2, s1: vec2, r0: ti.f32, r1: ti.f32, q: vec2):
+    def _capsule(self, s0: vec2, s1: vec2, r0: float, r1: float, q: vec2):
         """Closest parameter t on the segment, distance to it, and the radius there."""
         axis = s1 - s0
         length2 = axis.dot(axis)
@@ -300,7 +302,7 @@ class GeometryRenderer:
                                     ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
-    def _clip_span(self, a: vec2, b: vec2, sign: ti.f32, y: ti.f32, x_min: ti.f32, x_max: ti.f32):
+    def _clip_span(self, a: vec2, b: vec2, sign: float, y: float, x_min: float, x_max: float):
         """Narrow [x_min, x_max] on row ``y`` to where edge a -> b's function, times ``sign``, is >= 0."""
         # edge(a, b, q) = (b.x - a.x)(q.y - a.y) - (b.y - a.y)(q.x - a.x) = slope · q.x + offset
         slope = -(b.y - a.y) * sign
@@ -348,7 +350,7 @@ class GeometryRenderer:
                         ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
-    def _ball_box(self, centre: vec3, radius: ti.f32, view: ti.template()):
+    def _ball_box(self, centre: vec3, radius: float, view: ti.template()):
         """The rectangle of samples (x0, y0, x1, y1) that a ball can cover, the whole grid if unsure.
 
         The ball lies inside its axis-aligned bounding cube; with all eight corners
@@ -371,7 +373,7 @@ class GeometryRenderer:
         return ti.Vector([ti.i32(first.x), ti.i32(first.y), ti.i32(last.x), ti.i32(last.y)])
 
     @ti.func
-    def _ball_distance(self, y: ti.i32, x: ti.i32, centre: vec3, radius: ti.f32, view: ti.template()) -> ti.f32:
+    def _ball_distance(self, y: ti.i32, x: ti.i32, centre: vec3, radius: float, view: ti.template()) -> float:
         """View depth of the nearest hit of sample (y, x)'s ray on a ball, or -1."""
         ray = sample_ray(view, self.raster, y, x)
         offset = view.eye - centre
@@ -651,7 +653,7 @@ class GeometryRenderer:
         return color, coverage
 
     @ti.func
-    def _key_depth(self, key: ti.u64) -> ti.f32:
+    def _key_depth(self, key: ti.u64) -> float:
         """The view depth [m] a visibility key holds (3.4e38 for an empty one, whose bits are a NaN's)."""
         depth = 3.0e38
         if key != ti.u64(EMPTY):
@@ -694,7 +696,7 @@ class GeometryRenderer:
         return self._lit(ball[2](uv), n)
 
     @ti.func
-    def _ray_ball(self, ray: vec3, eye: vec3, ball: ti.template()) -> ti.f32:
+    def _ray_ball(self, ray: vec3, eye: vec3, ball: ti.template()) -> float:
         """View depth where ``ray`` first meets ball ``ball``'s sphere, its closest approach if it misses."""
         offset = eye - vec3(ball[0])
         a, b, c = ray.dot(ray), ray.dot(offset), offset.dot(offset) - ball[1] * ball[1]
@@ -736,7 +738,7 @@ class GeometryRenderer:
         return color
 
     @ti.func
-    def visible_fraction(self, y: ti.i32, x: ti.i32, depth: ti.f32) -> ti.f32:
+    def visible_fraction(self, y: ti.i32, x: ti.i32, depth: float) -> float:
         """Share of output pixel (y, x)'s samples whose geometry lies behind ``depth``."""
         s = ti.static(self.ss)
         seen = 0

@@ -33,7 +33,7 @@ mat3 = ti.math.mat3
 
 
 @ti.func
-def rotation_matrix(axis: vec3, angle: ti.f32) -> mat3:
+def rotation_matrix(axis: vec3, angle: float) -> mat3:
     """The rotation by ``angle`` [rad] about ``axis`` (normalised here; a zero axis gives the identity).
 
     Rodrigues' formula, R = I + sin θ K + (1 − cos θ) K², with K the
@@ -42,7 +42,7 @@ def rotation_matrix(axis: vec3, angle: ti.f32) -> mat3:
     """
     k = axis.normalized(1e-30)
     cross = mat3([[0.0, -k.z, k.y], [k.z, 0.0, -k.x], [-k.y, k.x, 0.0]])
-    return ti.Matrix.identity(ti.f32, 3) + ti.sin(angle) * cross + (1.0 - ti.cos(angle)) * (cross @ cross)
+    return ti.Matrix.identity(float, 3) + ti.sin(angle) * cross + (1.0 - ti.cos(angle)) * (cross @ cross)
 
 
 def triangles_per_slot(kinds) -> int:
@@ -120,28 +120,28 @@ class MeshInstances:
         self.any_rotates = bool(rotates.any())
         self.has_patterns = bool(self.patterns)
         fields.allocate(self, self.slot_layout(pool.capacity, self.any_rotates))
-        self.vertex = fields.vector(3, ti.f32, vertex_count)
+        self.vertex = fields.vector(3, float, vertex_count)
         fields.fill(self.vertex, np.concatenate(vertices).astype(np.float32))
         self.triangle_vertex = fields.vector(3, ti.i32, triangle_count)
         fields.fill(self.triangle_vertex, np.concatenate(triangles).astype(np.int32))
-        self.corner_uv = fields.vector(2, ti.f32, 3 * triangle_count)
+        self.corner_uv = fields.vector(2, float, 3 * triangle_count)
         fields.fill(self.corner_uv, np.concatenate(uvs).astype(np.float32))
         self.kind_first_triangle = self._table(ti.i32, first_triangle)
         self.kind_triangles = self._table(ti.i32, triangle_counts)
-        self.kind_scale = self._table(ti.f32, scale)
-        self.kind_size = self._table(ti.f32, size)
+        self.kind_scale = self._table(float, scale)
+        self.kind_size = self._table(float, size)
         self.kind_rotates = self._table(ti.i32, rotates)
         self.kind_closed = self._table(ti.i32, closed)
-        self.kind_axis = self._table(ti.f32, axis)
+        self.kind_axis = self._table(float, axis)
         self.kind_reads_color = self._table(ti.i32, reads_color)
-        self.kind_color = self._table(ti.f32, color)
+        self.kind_color = self._table(float, color)
         self.kind_pattern = self._table(ti.i32, pattern)
 
     @staticmethod
     def slot_layout(capacity: int, rotates: bool) -> list:
         """The per-slot fields, as (FieldSpec, shape) pairs: with tumbling meshes (``rotates``),
         ``slot_turn``, (capacity,) mat3, each slot's rotation this frame, written by :meth:`orient`."""
-        return [(fields.FieldSpec("slot_turn", ti.f32, (3, 3)), capacity)] if rotates else []
+        return [(fields.FieldSpec("slot_turn", float, (3, 3)), capacity)] if rotates else []
 
     @staticmethod
     def _table(dtype, values: np.ndarray):
@@ -170,7 +170,7 @@ class MeshInstances:
             p = self.pool
             k = self.pool.kind_of(i)
             if self._drawn(i, k):
-                turn = ti.Matrix.identity(ti.f32, 3)
+                turn = ti.Matrix.identity(float, 3)
                 if self.kind_rotates[k] != 0:
                     angle = p.rotation[i]
                     if ti.static(p.has_spin):
@@ -184,7 +184,7 @@ class MeshInstances:
 
     @ti.func
     def _turn(self, i: ti.i32) -> mat3:
-        turn = ti.Matrix.identity(ti.f32, 3)
+        turn = ti.Matrix.identity(float, 3)
         if ti.static(self.any_rotates):
             turn = self.slot_turn[i]
         return turn

@@ -212,7 +212,7 @@ def check_look(name: str, look) -> None:
 
 
 @ti.func
-def _square_wave_integral(a: ti.f32, b: ti.f32):
+def _square_wave_integral(a: float, b: float):
     """(integral, length) over [a, b] of the square wave that is +1 where floor(x) is even and -1 where it is odd.
 
     Its antiderivative is the triangle wave S(x) = 1 - |2 fract(x / 2) - 1|, so
@@ -352,7 +352,7 @@ class Stripes:
         last = (count - 1) % palette
 
         @ti.func
-        def measure(t: ti.f32, c: ti.template()) -> ti.f32:
+        def measure(t: float, c: ti.template()) -> float:
             # How much of (-inf, t] [bands] shows colour c: band floor(t) % palette inside
             # [0, count), band 0 below and band count - 1 above (the clamp of color_func).
             inside = ti.math.clamp(t, 0.0, float(count))

@@ -67,7 +67,7 @@ class SpriteRenderer:
         return [f"render: {n}s (additive)" for n in names]
 
     @ti.func
-    def _visible(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+    def _visible(self, y: ti.i32, x: ti.i32, depth: float, soft: ti.template()) -> float:
         """Share of pixel (y, x) not hidden by nearer opaque geometry.
 
         With a soft distance ``soft`` [m] the sprite fades out linearly over
@@ -90,14 +90,14 @@ class SpriteRenderer:
         return seen
 
     @ti.func
-    def _add(self, y: ti.i32, x: ti.i32, depth: ti.f32, light: vec3, soft: ti.template()):
+    def _add(self, y: ti.i32, x: ti.i32, depth: float, light: vec3, soft: ti.template()):
         """Add light at a pixel, hidden where opaque geometry is nearer than ``depth``."""
         if ti.static(self.has_geometry):
             light *= self._visible(y, x, depth, soft)
         self.framebuffer.add(y, x, light)
 
     @ti.func
-    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, radius: ti.f32, light: vec3,
+    def _splat_sprite(self, cx: float, cy: float, depth: float, radius: float, light: vec3,
                       kind: ti.template()):
         fb = self.framebuffer
         r = ti.max(radius, 1.0)
@@ -115,21 +115,21 @@ class SpriteRenderer:
             total = 0.0
             for py in range(y0, y1 + 1):
                 for px in range(x0, x1 + 1):
-                    dx, dy = ti.f32(px) + 0.5 - cx, ti.f32(py) + 0.5 - cy
+                    dx, dy = float(px) + 0.5 - cx, float(py) + 0.5 - cy
                     total += ti.max(1.0 - (dx * dx + dy * dy) * inv_r2, 0.0) ** 2
             if total > 0.0:
                 light *= (math.pi * r * r / 3.0) / total
         for py in range(y0, y1 + 1):
             for px in range(x0, x1 + 1):
-                dx = ti.f32(px) + 0.5 - cx
-                dy = ti.f32(py) + 0.5 - cy
+                dx = float(px) + 0.5 - cx
+                dy = float(py) + 0.5 - cy
                 q = 1.0 - (dx * dx + dy * dy) * inv_r2
                 if q > 0.0:
                     self._add(py, px, depth, light * (q * q), kind.soft)
 
     @ti.func
-    def _splat_image(self, i: ti.i32, kind: ti.template(), a: ti.f32, cx: ti.f32, cy: ti.f32, depth: ti.f32,
-                     radius: ti.f32, light: vec3):
+    def _splat_image(self, i: ti.i32, kind: ti.template(), a: float, cx: float, cy: float, depth: float,
+                     radius: float, light: vec3):
         """A textured, rotated sprite: light times the image's premultiplied colour."""
         fb = self.framebuffer
         look = self.appearance
@@ -147,13 +147,13 @@ class SpriteRenderer:
         inv_r = 1.0 / r
         for py in range(y0, y1 + 1):
             for px in range(x0, x1 + 1):
-                offset = vec2(ti.f32(px) + 0.5 - cx, cy - ti.f32(py) - 0.5) * inv_r
+                offset = vec2(float(px) + 0.5 - cx, cy - float(py) - 0.5) * inv_r
                 texel = look.coverage(kind, offset, c, s, first, second, w)
                 if texel.w > 0.0 or texel.xyz.max() > 0.0:
                     self._add(py, px, depth, light * texel.xyz, kind.soft)
 
     @ti.func
-    def _splat_streak(self, a: vec2, b: vec2, depth: ti.f32, half_width: ti.f32, light: vec3):
+    def _splat_streak(self, a: vec2, b: vec2, depth: float, half_width: float, light: vec3):
         """An anti-aliased line from ``a`` to ``b`` [px], ``half_width`` px either side."""
         fb = self.framebuffer
         w = ti.max(half_width, 0.5)
@@ -176,7 +176,7 @@ class SpriteRenderer:
                         self._add(py, px, depth, light * coverage, 0.0)
 
     @ti.func
-    def _splat_dot(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, light: vec3):
+    def _splat_dot(self, cx: float, cy: float, depth: float, light: vec3):
         gx = cx - 0.5
         gy = cy - 0.5
         x0 = ti.i32(ti.floor(gx))
@@ -209,7 +209,7 @@ class SpriteRenderer:
                     dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
 
     @ti.func
-    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: ti.f32, cy: ti.f32, z: ti.f32):
+    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: float, cy: float, z: float):
         """Particle ``i``, of the additive look ``kind``, projected to (cx, cy) [px] at view depth ``z`` [m]."""
         p = self.pool
         look = self.appearance

@@ -163,14 +163,14 @@ class TranslucentRenderer:
                   (spec("tile_fill", ti.i32), tiles), (spec("entries", ti.u64), entry_capacity(capacity)),
                   (spec("dropped", ti.i64), ())]
         if reduces or keeps_depth:
-            layout.append((spec("over_depth", ti.f32), (height, width)))  # full layer's Σ T α z [m]
+            layout.append((spec("over_depth", float), (height, width)))  # full layer's Σ T α z [m]
         if reduces:
             # The half layer's rows, then the quarter layer's, as wide as the half layer.
             packed = (levels[1][3] + levels[2][3], levels[1][2])
             layout += [(spec("tile_joins", ti.i32), levels[0][4] * levels[0][5]),  # full tiles to upsample into
-                       (spec("reduced_over", ti.f32, (4,)), packed),  # premultiplied colour, transmittance
-                       (spec("reduced_layer_depth", ti.f32), packed),  # Σ T α z [m]
-                       (spec("reduced_depth", ti.f32), packed)]  # nearest opaque depth it covers [m]
+                       (spec("reduced_over", float, (4,)), packed),  # premultiplied colour, transmittance
+                       (spec("reduced_layer_depth", float), packed),  # Σ T α z [m]
+                       (spec("reduced_depth", float), packed)]  # nearest opaque depth it covers [m]
         return layout
 
     def stage_names(self) -> list[str]:
@@ -216,7 +216,7 @@ class TranslucentRenderer:
         return centre, zz, r, reach, dim, drawn
 
     @ti.func
-    def _level_of(self, kind: ti.template(), r: ti.f32) -> ti.i32:
+    def _level_of(self, kind: ti.template(), r: float) -> ti.i32:
         """The layer a sprite of drawn radius ``r`` [px] goes to: 0 full, 1 half, 2 quarter resolution."""
         level = 0
         if ti.static(self.reduces and kind.reducible):
@@ -238,7 +238,7 @@ class TranslucentRenderer:
         return factor, row, width, height, across, first
 
     @ti.func
-    def _pixel_range(self, centre: vec2, reach: ti.f32, level: ti.i32):
+    def _pixel_range(self, centre: vec2, reach: float, level: ti.i32):
         """Layer ``level``'s pixels (x0, x1, y0, y1) a sprite reaches; layer 0's are the image's."""
         factor, _row, width, height, _across, _first = self._grid(level)
         lo_x, hi_x, lo_y, hi_y = centre.x - reach, centre.x + reach, centre.y - reach, centre.y + reach
@@ -272,11 +272,11 @@ class TranslucentRenderer:
         level = self._level_of(kind, r)
         _factor, _row, _width, _height, across, first = self._grid(level)
         x0, x1, y0, y1 = self._pixel_range(centre, reach, level)
-        key = (ti.cast(ti.bit_cast(z, ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
+        key = (ti.cast(ti.bit_cast(ti.cast(z, ti.f32), ti.u32), ti.u64) << ti.u64(32)) | ti.cast(i, ti.u64)
         return x0 // TILE, x1 // TILE, y0 // TILE, y1 // TILE, first, across, key, shown and x0 <= x1 and y0 <= y1
 
     @ti.func
-    def _seen(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+    def _seen(self, y: ti.i32, x: ti.i32, depth: float, soft: ti.template()) -> float:
         """Share of the pixel in front of opaque geometry (soft: fading over ``soft`` m of depth)."""
         seen = 1.0
         if ti.static(self.has_geometry):
@@ -293,7 +293,7 @@ class TranslucentRenderer:
         return seen
 
     @ti.func
-    def _seen_reduced(self, row: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+    def _seen_reduced(self, row: ti.i32, x: ti.i32, depth: float, soft: ti.template()) -> float:
         """:meth:`_seen` for a reduced layer's pixel, against the nearest opaque depth it covers."""
         behind = self.reduced_depth[row, x] - depth
         seen = 1.0 if behind > 0.0 else 0.0
@@ -339,10 +339,10 @@ class TranslucentRenderer:
                 else:
                     held = fb.over[py, px]
                 if held.w > OPAQUE:
-                    offset = vec2(ti.f32(px) + 0.5 - centre.x, centre.y - ti.f32(py) - 0.5) * inv_r
+                    offset = vec2(float(px) + 0.5 - centre.x, centre.y - float(py) - 0.5) * inv_r
                     if ti.static(reduced):  # the reduced pixel's centre in image pixels
-                        offset = vec2((ti.f32(px) + 0.5) * factor - centre.x,
-                                      centre.y - (ti.f32(py) + 0.5) * factor) * inv_r
+                        offset = vec2((float(px) + 0.5) * factor - centre.x,
+                                      centre.y - (float(py) + 0.5) * factor) * inv_r
                     texel = look.coverage(kind, offset, c, s, first, second, w)
                     alpha = ti.min(texel.w * opacity, 1.0)
                     if alpha > 0.0:
@@ -396,7 +396,7 @@ class TranslucentRenderer:
             self.reduced_depth[row0 + qy, qx] = nearest
 
     @ti.func
-    def _upsample(self, level: ti.template(), y: ti.i32, x: ti.i32, farthest: ti.f32, samples: ti.template()):
+    def _upsample(self, level: ti.template(), y: ti.i32, x: ti.i32, farthest: float, samples: ti.template()):
         """Layer ``level`` at image pixel (y, x): (premultiplied colour, transmittance) and Σ T α z."""
         row = ti.static(self.levels[level][1])
         x0, x1, y0, y1, fx, fy = self._corners(level, y, x)
@@ -441,7 +441,7 @@ class TranslucentRenderer:
         return held, depth_sum
 
     @ti.func
-    def _merge(self, a: vec4, a_depth: ti.f32, b: vec4, b_depth: ti.f32):
+    def _merge(self, a: vec4, a_depth: float, b: vec4, b_depth: float):
         """Two layers composited by their mean depths, the orders blended where those are close."""
         za = a_depth / ti.max(1.0 - a.w, 1e-6)
         zb = b_depth / ti.max(1.0 - b.w, 1e-6)
@@ -496,8 +496,8 @@ class TranslucentRenderer:
         """The four pixels of layer ``level`` that image pixel (y, x) upsamples from, (x0, x1, y0, y1)
         clamped to the layer, and its bilinear weights' fractions (fx, fy)."""
         factor, _row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
-        u = (ti.f32(x) + 0.5) * (1.0 / factor) - 0.5
-        v = (ti.f32(y) + 0.5) * (1.0 / factor) - 0.5
+        u = (float(x) + 0.5) * (1.0 / factor) - 0.5
+        v = (float(y) + 0.5) * (1.0 / factor) - 0.5
         i0, j0 = ti.i32(ti.floor(u)), ti.i32(ti.floor(v))
         x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
         y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)

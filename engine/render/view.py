@@ -38,7 +38,7 @@ NEAR = 0.05
 #: The camera of one frame, every render kernel's one view argument: ``eye``
 #: [m], ``right``, ``up``, ``forward`` (unit, world space) and ``focal`` [px of
 #: the image per unit of tan(angle)].
-View = ti.types.argpack(eye=vec3, right=vec3, up=vec3, forward=vec3, focal=ti.f32)
+View = ti.types.argpack(eye=vec3, right=vec3, up=vec3, forward=vec3, focal=float)
 
 
 def make_view(basis: dict, into=None) -> View:
@@ -72,7 +72,7 @@ class Raster:
 
 
 @ti.func
-def _scaled(focal: ti.f32, raster: ti.template()) -> ti.f32:
+def _scaled(focal: float, raster: ti.template()) -> float:
     """``focal`` [px of the image] in cells of ``raster``."""
     out = focal
     if ti.static(raster.scale != 1):
@@ -81,14 +81,14 @@ def _scaled(focal: ti.f32, raster: ti.template()) -> ti.f32:
 
 
 @ti.func
-def view_depth(view: ti.template(), world: vec3) -> ti.f32:
+def view_depth(view: ti.template(), world: vec3) -> float:
     """View depth [m] of a world point (negative behind the eye)."""
     eye, forward = view.eye, view.forward
     return (world - eye).dot(forward)
 
 
 @ti.func
-def project_at(view: ti.template(), raster: ti.template(), world: vec3, z: ti.f32) -> vec2:
+def project_at(view: ti.template(), raster: ti.template(), world: vec3, z: float) -> vec2:
     """Grid coordinates [cells] of a world point taken to lie at view depth ``z`` [m].
 
     ``z`` is the point's own depth, or that depth held off the eye (at least

@@ -41,6 +41,7 @@ import taichi as ti
 
 from engine.errors import EmberError
 from engine.sim import fields
+from engine.sim.precision import numpy_dtype
 
 vec3 = ti.math.vec3
 vec4 = ti.math.vec4
@@ -86,12 +87,12 @@ def layout(capacity: int) -> list:
     per_node = [
         fields.FieldSpec("node_link", ti.i32, (4,)),  # (skip, first body, leaf bodies or 0, opening radius² bits)
         fields.FieldSpec("node_parent", ti.i32),  # build scratch
-        fields.FieldSpec("node_low", ti.f32, (3,)),  # its bodies' box [m]
-        fields.FieldSpec("node_high", ti.f32, (3,)),
+        fields.FieldSpec("node_low", float, (3,)),  # its bodies' box [m]
+        fields.FieldSpec("node_high", float, (3,)),
     ]
     per_group = [
-        fields.FieldSpec("group_low", ti.f32, (3,)),  # its bodies' box [m]
-        fields.FieldSpec("group_high", ti.f32, (3,)),
+        fields.FieldSpec("group_low", float, (3,)),  # its bodies' box [m]
+        fields.FieldSpec("group_high", float, (3,)),
     ]
     groups = max((capacity + GROUP_BODIES - 1) // GROUP_BODIES, 1)
     # (Morton code's top 10 bits an axis, bottom 10 bits an axis, body index), and the radix sort's
@@ -101,11 +102,11 @@ def layout(capacity: int) -> list:
             + [(spec, groups) for spec in per_group]
             # (x [m], m [kg]) of the point masses the walk meets: each node's centre of mass and
             # mass at its index, sorted body s at index nodes + s, so one loop serves both
-            + [(fields.FieldSpec("tree_source", ti.f32, (4,)), nodes + capacity + 1)]
+            + [(fields.FieldSpec("tree_source", float, (4,)), nodes + capacity + 1)]
             + [(fields.FieldSpec("tree_histogram", ti.i32), 1 << DIGIT_BITS),
                (fields.FieldSpec("tree_stack", ti.i32, (4,)), STACK),
                (fields.FieldSpec("tree_counts", ti.i32, (2,)), ()),  # (bodies, nodes)
-               (fields.FieldSpec("tree_opening_angle", ti.f32), ())])  # θ
+               (fields.FieldSpec("tree_opening_angle", float), ())])  # θ
 
 
 @ti.func
@@ -139,7 +140,7 @@ class BarnesHutTree:
     def __init__(self, capacity: int, theta: float):
         self.capacity = capacity
         fields.allocate(self, layout(capacity))
-        fields.fill(self.tree_opening_angle, np.array(theta, np.float32))
+        fields.fill(self.tree_opening_angle, np.array(theta, numpy_dtype()))
         self.first_body = node_capacity(capacity)  # index of sorted body 0 in tree_source
 
     def set_opening_angle(self, theta: float) -> None:
@@ -293,7 +294,10 @@ class BarnesHutTree:
             radius = size * inverse_theta + (centre - 0.5 * (lo + hi)).norm()
             self.tree_source[node] = vec4(centre, acc[3])
             self.node_low[node], self.node_high[node] = lo, hi
-            self.node_link[node] = ivec4(node + link[0], link[1], link[2], ti.bit_cast(radius * radius, ti.i32))
+            # The opening radius² rides in the link's fourth int as float32 bits, whatever the precision:
+            # rounding it moves the acceptance test by 1e-7 of the radius.
+            opening = ti.bit_cast(ti.cast(radius * radius, ti.f32), ti.i32)
+            self.node_link[node] = ivec4(node + link[0], link[1], link[2], opening)
 
     @ti.func
     def _group_boxes(self, count: ti.i32):
@@ -319,11 +323,11 @@ class BarnesHutTree:
         first = group * GROUP_BODIES
         count = ti.min(GROUP_BODIES, self.tree_counts[None][0] - first)
         low, high = self.group_low[group], self.group_high[group]
-        ax, ay, az = ti.Vector.zero(ti.f32, GROUP_BODIES), ti.Vector.zero(ti.f32, GROUP_BODIES), \
-            ti.Vector.zero(ti.f32, GROUP_BODIES)
+        ax, ay, az = ti.Vector.zero(float, GROUP_BODIES), ti.Vector.zero(float, GROUP_BODIES), \
+            ti.Vector.zero(float, GROUP_BODIES)
         # the sources met, (x, y, z, m) each, pulled on every body once the batch is full
-        sx, sy, sz, sm = ti.Vector.zero(ti.f32, BATCH), ti.Vector.zero(ti.f32, BATCH), \
-            ti.Vector.zero(ti.f32, BATCH), ti.Vector.zero(ti.f32, BATCH)
+        sx, sy, sz, sm = ti.Vector.zero(float, BATCH), ti.Vector.zero(float, BATCH), \
+            ti.Vector.zero(float, BATCH), ti.Vector.zero(float, BATCH)
         nodes = self.tree_counts[None][1]
         j = 0
         while j < nodes:

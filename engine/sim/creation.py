@@ -49,7 +49,7 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
     # One write an attribute the pool keeps, in the pool's order: it reads better whole, as the
     # list of what a birth sets, than split across helpers.
     @ti.func
-    def initialize(slot: ti.i32, own: ti.u32, event: ti.u32, x: vec3, v: vec3, age0: ti.f32):
+    def initialize(slot: ti.i32, own: ti.u32, event: ti.u32, x: vec3, v: vec3, age0: float):
         seed = seed_field[None]
         zero = vec3(0.0)
         p.state[slot] = ti.u8(SlotState.ALIVE)

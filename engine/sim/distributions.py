@@ -73,7 +73,7 @@ class Constant:
         value = self.value
         if dim == 1:
             @ti.func
-            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> ti.f32:
+            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> float:
                 return value
         else:
             @ti.func
@@ -118,7 +118,7 @@ class Uniform:
         low, high = self.low, self.high
         if dim == 1:
             @ti.func
-            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> ti.f32:
+            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> float:
                 u = uniform01(seed, key_of(own, event), ti.u32(first))
                 return low + (high - low) * u
         else:
@@ -171,7 +171,7 @@ class Gaussian:
         mean, sd = self.mean, self.sd
         if dim == 1:
             @ti.func
-            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> ti.f32:
+            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> float:
                 return mean + sd * standard_normal(seed, key_of(own, event), ti.u32(first))
         else:
             @ti.func
@@ -248,7 +248,7 @@ class Choice:
 
         if dim == 1:
             @ti.func
-            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> ti.f32:
+            def sample(seed: ti.u32, own: ti.u32, event: ti.u32) -> float:
                 c = index(seed, own, event)
                 out = 0.0
                 for k in ti.static(range(count)):
@@ -295,7 +295,7 @@ def basis_of(axis) -> tuple[tuple, tuple]:
 
 
 @ti.func
-def cap_direction_in_frame(axis: vec3, t: vec3, s: vec3, cos_max: ti.f32, u: ti.f32, w: ti.f32) -> vec3:
+def cap_direction_in_frame(axis: vec3, t: vec3, s: vec3, cos_max: float, u: float, w: float) -> vec3:
     """Uniform direction on the spherical cap of half-angle acos(cos_max) around ``axis``.
 
     ``t`` and ``s`` complete ``axis`` to an orthonormal frame. Uniform in
@@ -308,7 +308,7 @@ def cap_direction_in_frame(axis: vec3, t: vec3, s: vec3, cos_max: ti.f32, u: ti.
 
 
 @ti.func
-def _cap_direction(axis: vec3, cos_max: ti.f32, u: ti.f32, w: ti.f32) -> vec3:
+def _cap_direction(axis: vec3, cos_max: float, u: float, w: float) -> vec3:
     """As :func:`cap_direction_in_frame`, for an axis known only at run time."""
     t, s = orthonormal_basis(axis)
     return cap_direction_in_frame(axis, t, s, cos_max, u, w)

@@ -29,7 +29,10 @@ _current: contextvars.ContextVar = contextvars.ContextVar("field_arena", default
 
 
 def itemsize(dtype) -> int:
-    """Bytes of one value of a Taichi ``dtype`` (ti.f32: 4, ti.u8: 1)."""
+    """Bytes of one value of a Taichi ``dtype`` (ti.f32: 4, ti.u8: 1; ``float``: the running
+    program's precision, 4 or 8, :mod:`engine.sim.precision`)."""
+    if dtype is float:
+        dtype = ti.lang.impl.get_runtime().default_fp
     return np.dtype(ti.lang.util.to_numpy_type(dtype)).itemsize
 
 

@@ -56,8 +56,8 @@ TILE_BODIES = 256
 #: The stage's fields, one element per pool slot (the k-th living body in slot order).
 BODY_FIELDS = (
     fields.FieldSpec("body_slot", ti.i32),  # the pool slot of body k
-    fields.FieldSpec("body_point", ti.f32, (4,)),  # (x [m], m [kg]); m = 0 once dead
-    fields.FieldSpec("body_acceleration", ti.f32, (3,)),  # gravitational, m/s²
+    fields.FieldSpec("body_point", float, (4,)),  # (x [m], m [kg]); m = 0 once dead
+    fields.FieldSpec("body_acceleration", float, (3,)),  # gravitational, m/s²
     fields.FieldSpec("body_moved", ti.u8),  # stepped in this substep
     fields.FieldSpec("body_touched", ti.i32),  # touched a collider this frame
 )
@@ -159,7 +159,7 @@ class GravitationStage:
         return dispatch(self.pool.kind_of(i), self.kind_motions, _one, (), 0)
 
     @ti.func
-    def _move(self, t: ti.f32):
+    def _move(self, t: float):
         """Kick, then the free-particle substep, for every body; pack (x, m)."""
         p = self.pool
         dt = ti.static(self.dt)
@@ -182,8 +182,8 @@ class GravitationStage:
             self.body_moved[k] = ti.u8(moved and alive)
 
     @ti.func
-    def _substep_body(self, motion: ti.template(), i: ti.i32, x: vec3, v: vec3, m: ti.f32, t: ti.f32,
-                      age: ti.f32, life: ti.f32, touched: ti.i32) -> ti.i32:
+    def _substep_body(self, motion: ti.template(), i: ti.i32, x: vec3, v: vec3, m: float, t: float,
+                      age: float, life: float, touched: ti.i32) -> ti.i32:
         """The free-particle substep of body ``i`` under its kind's ``motion``, stored; returns
         whether it touched a collider."""
         fate = ti.i32(SlotState.ALIVE)
@@ -192,7 +192,7 @@ class GravitationStage:
         return touched
 
     @ti.func
-    def _gravitate(self, kick: ti.f32, tree: ti.template()):
+    def _gravitate(self, kick: float, tree: ti.template()):
         """The bodies' accelerations by the tree or the direct sum, then v_i += kick · a_i."""
         if ti.static(tree):
             self._gravitate_tree(kick)
@@ -200,7 +200,7 @@ class GravitationStage:
             self._gravitate_direct(kick)
 
     @ti.func
-    def _gravitate_tree(self, kick: ti.f32):
+    def _gravitate_tree(self, kick: float):
         """a_i from the Barnes-Hut tree: one serial loop builds it, one parallel loop walks it."""
         g, eps2 = ti.static(self.g, self.eps2)
         self.tree.build(self.body_point, self.body_count[None], self.body_acceleration)
@@ -214,7 +214,7 @@ class GravitationStage:
                     self.pool.velocity[self.body_slot[k]] += kick * a
 
     @ti.func
-    def _gravitate_direct(self, kick: ti.f32):
+    def _gravitate_direct(self, kick: float):
         """a_i = Σ_j F_ij / m_i for every body (tiled gather), then v_i += kick · a_i."""
         n = self.body_count[None]
         g, eps2 = ti.static(self.g, self.eps2)
@@ -228,9 +228,9 @@ class GravitationStage:
                 last = ti.min(tile + TILE_BODIES, n)
                 for gi in range(groups):
                     group = first + gi * REGISTER_BODIES
-                    xi = ti.Matrix.zero(ti.f32, REGISTER_BODIES, 3)
-                    mi = ti.Vector.zero(ti.f32, REGISTER_BODIES)
-                    f = ti.Matrix.zero(ti.f32, REGISTER_BODIES, 3)
+                    xi = ti.Matrix.zero(float, REGISTER_BODIES, 3)
+                    mi = ti.Vector.zero(float, REGISTER_BODIES)
+                    f = ti.Matrix.zero(float, REGISTER_BODIES, 3)
                     for u in ti.static(range(REGISTER_BODIES)):
                         if group + u < n:
                             q = self.body_point[group + u]
@@ -262,7 +262,7 @@ class GravitationStage:
         self._gravitate(0.0, tree)
 
     @ti.kernel
-    def _substep(self, t: ti.f32, tree: ti.template()):
+    def _substep(self, t: float, tree: ti.template()):
         if ti.static(self.kick_after == 0.0):  # symplectic Euler: a(x_n), then the step
             self._gravitate(0.0, tree)
             self._move(t)

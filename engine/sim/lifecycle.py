@@ -253,7 +253,7 @@ class Lifecycle:
 
     @ti.func
     def _spawn_children(self, i: ti.i32, j0: ti.i32, top: ti.i32, serial_base: ti.u32,
-                        frame_dt: ti.f32) -> ti.i32:
+                        frame_dt: float) -> ti.i32:
         """Spawn slot ``i``'s children with spawn indices from ``j0``; return how many."""
         state = ti.i32(self.pool.state[i])
         return dispatch(self.pool.kind_of(i), self.kinds_with_rules, self._spawn_by_rules,
@@ -261,7 +261,7 @@ class Lifecycle:
 
     @ti.func
     def _spawn_by_rules(self, rules: ti.template(), i: ti.i32, state: ti.i32, j0: ti.i32, top: ti.i32,
-                        serial_base: ti.u32, frame_dt: ti.f32) -> ti.i32:
+                        serial_base: ti.u32, frame_dt: float) -> ti.i32:
         """Spawn the children of slot ``i``, in ``state``, under its kind's ``rules``; return how many."""
         p = self.pool
         seed = self.seed[None]
@@ -283,7 +283,7 @@ class Lifecycle:
                         if slot >= 0:
                             own = serial_base + ti.u32(j)
                             # Stratified along last frame's path: s = 0 at its start.
-                            s = (ti.f32(c) + uniform01(seed, own, ti.u32(rule.stream))) / ti.f32(n)
+                            s = (float(c) + uniform01(seed, own, ti.u32(rule.stream))) / float(n)
                             child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
                             age0 = (1.0 - s) * frame_dt
                             rule.initialize(slot, own, parent_key, start + (x - start) * s + child_v * age0,
@@ -302,7 +302,7 @@ class Lifecycle:
         return j - j0
 
     @ti.func
-    def _spawn_from_emitter(self, j: ti.i32, top: ti.i32, serial_base: ti.u32, t0: ti.f32, frame_dt: ti.f32):
+    def _spawn_from_emitter(self, j: ti.i32, top: ti.i32, serial_base: ti.u32, t0: float, frame_dt: float):
         """Spawn request ``j`` of this frame's emitter events (phase 4)."""
         seed = self.seed[None]
         slot = self._take_slot(j, top)
@@ -323,7 +323,7 @@ class Lifecycle:
                         hi = ti.min(t0 + frame_dt, event.stop)
                         u = uniform01(seed, own, ti.u32(event.stream))
                         count = self.event_first[ev + 1] - first
-                        birth = lo + (hi - lo) * (ti.f32(j - first) + u) / ti.f32(count)
+                        birth = lo + (hi - lo) * (float(j - first) + u) / float(count)
                     else:
                         key = ti.u32(_EMITTER_KEY_BASE + ev)
                         birth = event.burst_time
@@ -338,7 +338,7 @@ class Lifecycle:
     # -- the kernel ---------------------------------------------------------
 
     @ti.kernel
-    def run(self, frame: ti.i32, t0: ti.f32, t1: ti.f32):
+    def run(self, frame: ti.i32, t0: float, t1: float):
         """Create and destroy for frame ``frame``, the interval [t0, t1) [s].
 
         The caller passes each frame boundary as the same float32 value on

@@ -69,8 +69,8 @@ class FreeMotion:
         return names
 
     @ti.func
-    def substep_particle(self, motion: ti.template(), x: vec3, v: vec3, m: ti.f32, t: ti.f32, age: ti.f32,
-                         life: ti.f32, fate: ti.i32, touched: ti.i32):
+    def substep_particle(self, motion: ti.template(), x: vec3, v: vec3, m: float, t: float, age: float,
+                         life: float, fate: ti.i32, touched: ti.i32):
         """One substep of one particle: integrate, collide, kill by contact or
         bounds, age and expire. Returns (x, v, age, fate, touched); a particle
         not yet born (age < 0) waits, one already dead stays where it died."""
@@ -94,7 +94,7 @@ class FreeMotion:
         return x, v, age, fate, touched
 
     @ti.func
-    def store_particle(self, i: ti.i32, motion: ti.template(), x: vec3, v: vec3, age: ti.f32, fate: ti.i32,
+    def store_particle(self, i: ti.i32, motion: ti.template(), x: vec3, v: vec3, age: float, fate: ti.i32,
                        touched: ti.i32):
         """Write living particle i back, culling it (and counting it) if its state is not finite.
 
@@ -119,7 +119,7 @@ class FreeMotion:
             p.mark_pending()
 
     @ti.func
-    def _advance(self, motion: ti.template(), i: ti.i32, t0: ti.f32):
+    def _advance(self, motion: ti.template(), i: ti.i32, t0: float):
         p = self.pool
         dt = ti.static(self.dt)
         x = p.position[i]
@@ -148,11 +148,11 @@ class FreeMotion:
                 self._advance_all(t0)
 
     @ti.kernel
-    def _advance_all(self, t0: ti.f32):
+    def _advance_all(self, t0: float):
         self._advance_slots(t0)
 
     @ti.kernel
-    def _advance_serial(self, t0: ti.f32):
+    def _advance_serial(self, t0: float):
         ti.loop_config(serialize=True)
         for _ in range(1):
             self._advance_slots(t0)

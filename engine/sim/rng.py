@@ -60,13 +60,13 @@ def hash3(seed: ti.u32, key: ti.u32, stream: ti.u32) -> ti.u32:
 
 
 @ti.func
-def uniform01(seed: ti.u32, key: ti.u32, stream: ti.u32) -> ti.f32:
+def uniform01(seed: ti.u32, key: ti.u32, stream: ti.u32) -> float:
     """Uniform on [0, 1) with 24 bits of resolution (exact in float32)."""
-    return ti.cast(hash3(seed, key, stream) >> ti.u32(8), ti.f32) * _INV_2_24
+    return ti.cast(hash3(seed, key, stream) >> ti.u32(8), float) * _INV_2_24
 
 
 @ti.func
-def standard_normal(seed: ti.u32, key: ti.u32, stream: ti.u32) -> ti.f32:
+def standard_normal(seed: ti.u32, key: ti.u32, stream: ti.u32) -> float:
     """N(0, 1) by Box-Muller from streams ``stream`` and ``stream + 1``."""
     u1 = 1.0 - uniform01(seed, key, stream)  # (0, 1]: the log stays finite
     u2 = uniform01(seed, key, stream + ti.u32(1))

@@ -16,7 +16,7 @@ vec3 = ti.math.vec3
 
 
 @ti.func
-def respond(x: vec3, v: vec3, n: vec3, depth: ti.f32, e: ti.f32, mu: ti.f32):
+def respond(x: vec3, v: vec3, n: vec3, depth: float, e: float, mu: float):
     """Resolve a contact of penetration ``depth`` [m] (negative inside) along ``n``.
 
     Returns ``(x, v)`` after the push-out and the impulse.

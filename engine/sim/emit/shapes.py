@@ -21,6 +21,7 @@ from engine.sim import fields
 from engine.sim.distributions import basis_of, cap_direction_in_frame
 from engine.sim.emit.obj import load_obj
 from engine.sim.emit.usd_mesh import load_usd_mesh
+from engine.sim.precision import numpy_dtype
 from engine.sim.rng import StreamAllocator, uniform01
 
 vec3 = ti.math.vec3
@@ -237,10 +238,10 @@ class MeshSurface(StillShape):
         count = len(areas)
         cdf = np.cumsum(areas) / areas.sum()
         cdf[-1] = 1.0
-        corner_field = fields.vector(3, ti.f32, shape=(count, 3))
-        fields.fill(corner_field, corners.astype(np.float32))
-        cdf_field = fields.scalar(ti.f32, shape=count)
-        fields.fill(cdf_field, cdf.astype(np.float32))
+        corner_field = fields.vector(3, float, shape=(count, 3))
+        fields.fill(corner_field, corners.astype(numpy_dtype()))
+        cdf_field = fields.scalar(float, shape=count)
+        fields.fill(cdf_field, cdf.astype(numpy_dtype()))
 
         @ti.func
         def sample(seed: ti.u32, key: ti.u32):

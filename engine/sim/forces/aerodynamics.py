@@ -16,7 +16,7 @@ vec3 = ti.math.vec3
 
 
 @ti.func
-def triangle_air_force(x1: vec3, x2: vec3, x3: vec3, v_rel: vec3, density: ti.f32, cd: ti.f32) -> vec3:
+def triangle_air_force(x1: vec3, x2: vec3, x3: vec3, v_rel: vec3, density: float, cd: float) -> vec3:
     """The whole triangle's aerodynamic force [N] (give each vertex a third)."""
     normal_scaled = (x2 - x1).cross(x3 - x1)  # |.| = 2 a0
     twice_area = normal_scaled.norm()

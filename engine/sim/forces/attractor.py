@@ -38,7 +38,7 @@ class Attractor:
         centre, gm, eps2 = self.center, self.strength, self.softening ** 2
 
         @ti.func
-        def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+        def accelerate(x: vec3, v: vec3, m: float, t: float) -> vec3:
             r = x - vec3(centre)
             s2 = r.dot(r) + eps2
             a = vec3(0.0)
@@ -47,13 +47,13 @@ class Attractor:
             return a
 
         @ti.func
-        def jacobian_x(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+        def jacobian_x(x: vec3, v: vec3, m: float, t: float) -> mat3:
             r = x - vec3(centre)
             s2 = r.dot(r) + eps2
             j = mat3(0.0)
             if s2 > 0.0:
                 s3 = s2 * ti.sqrt(s2)
-                j = -gm * (ti.Matrix.identity(ti.f32, 3) / s3 - 3.0 * r.outer_product(r) / (s3 * s2))
+                j = -gm * (ti.Matrix.identity(float, 3) / s3 - 3.0 * r.outer_product(r) / (s3 * s2))
             return j
 
         return AccelerationTerm(self.name, accelerate, jacobian_x)

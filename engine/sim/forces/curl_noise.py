@@ -120,7 +120,7 @@ class CurlNoise:
                  for k, c, w, p in zip(ks, cs, omegas, phases)]
 
         @ti.func
-        def field(x: vec3, t: ti.f32) -> vec3:
+        def field(x: vec3, t: float) -> vec3:
             u = vec3(0.0)
             for k, c, omega, phase in ti.static(waves):
                 u += vec3(c) * ti.cos(x.dot(vec3(k)) + omega * t + phase)

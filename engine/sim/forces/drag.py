@@ -75,7 +75,7 @@ class Air:
         flows = [f.field_func() for f in self.flows]
 
         @ti.func
-        def wind_at(x: vec3, t: ti.f32) -> vec3:
+        def wind_at(x: vec3, t: float) -> vec3:
             w = vec3(wind)
             if ti.static(gust > 0.0):
                 s = x.dot(vec3(along)) * wavenumber
@@ -121,24 +121,24 @@ class Drag:
 
 
 @ti.func
-def drag_acceleration(u: vec3, k: ti.f32) -> vec3:
+def drag_acceleration(u: vec3, k: float) -> vec3:
     """−k |u| u: quadratic drag on relative velocity u [m/s] with k = ½ ρ c_d a / m [1/m]."""
     return -k * u.norm() * u
 
 
 @ti.func
-def drag_relax(u: vec3, k: ti.f32, dt: ti.f32) -> vec3:
+def drag_relax(u: vec3, k: float, dt: float) -> vec3:
     """The exact drag sub-step of relative velocity u over dt: u / (1 + k |u| dt)."""
     return u / (1.0 + k * u.norm() * dt)
 
 
 @ti.func
-def drag_jacobian(u: vec3, k: ti.f32) -> mat3:
+def drag_jacobian(u: vec3, k: float) -> mat3:
     """∂(−k |u| u)/∂u = −k (|u| I + u uᵀ / |u|) [1/s]."""
     speed = u.norm()
     j = mat3(0.0)
     if speed > 0.0:
-        j = -k * (speed * ti.Matrix.identity(ti.f32, 3) + u.outer_product(u) / speed)
+        j = -k * (speed * ti.Matrix.identity(float, 3) + u.outer_product(u) / speed)
     return j
 
 
@@ -147,20 +147,20 @@ def drag_term(factor: float, air: Air) -> DragTerm:
     wind_at = air.wind_func()
 
     @ti.func
-    def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+    def accelerate(x: vec3, v: vec3, m: float, t: float) -> vec3:
         return drag_acceleration(v - wind_at(x, t), factor / m)
 
     @ti.func
-    def relax(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> vec3:
+    def relax(x: vec3, v: vec3, m: float, t: float, dt: float) -> vec3:
         wind = wind_at(x, t)
         return wind + drag_relax(v - wind, factor / m, dt)
 
     @ti.func
-    def rate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> ti.f32:
+    def rate(x: vec3, v: vec3, m: float, t: float) -> float:
         return (factor / m) * (v - wind_at(x, t)).norm()
 
     @ti.func
-    def jacobian_v(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+    def jacobian_v(x: vec3, v: vec3, m: float, t: float) -> mat3:
         return drag_jacobian(v - wind_at(x, t), factor / m)
 
     return DragTerm("drag", accelerate, relax, rate, jacobian_v)

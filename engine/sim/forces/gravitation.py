@@ -98,7 +98,7 @@ class Gravitation:
 
 
 @ti.func
-def pair_force_scalar(r2: ti.f32, mass_product: ti.f32, g: ti.f32, eps2: ti.f32) -> ti.f32:
+def pair_force_scalar(r2: float, mass_product: float, g: float, eps2: float) -> float:
     """q = G m_i m_j / (|r|² + ε²)^{3/2} [N/m], 0 for coincident unsoftened bodies.
 
     ``r2`` = |r|² [m²] and ``mass_product`` = m_i m_j [kg²] must be computed

@@ -30,7 +30,7 @@ class Gravity:
         g = self.acceleration
 
         @ti.func
-        def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+        def accelerate(x: vec3, v: vec3, m: float, t: float) -> vec3:
             return vec3(g)
         return accelerate
 

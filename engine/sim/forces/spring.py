@@ -18,8 +18,8 @@ MIN_LENGTH = 1e-9
 
 
 @ti.func
-def spring_damper_force(x1: vec3, x2: vec3, v1: vec3, v2: vec3, rest: ti.f32, ks: ti.f32,
-                        kd: ti.f32) -> vec3:
+def spring_damper_force(x1: vec3, x2: vec3, v1: vec3, v2: vec3, rest: float, ks: float,
+                        kd: float) -> vec3:
     """The force on particle 1 [N]; particle 2 receives its negative."""
     d = x1 - x2
     length = d.norm()

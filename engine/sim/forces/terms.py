@@ -19,7 +19,7 @@ mat3 = ti.math.mat3
 
 
 @ti.func
-def zero_jacobian(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+def zero_jacobian(x: vec3, v: vec3, m: float, t: float) -> mat3:
     return mat3(0.0)
 
 
@@ -61,6 +61,6 @@ def flow_term(name: str, field) -> AccelerationTerm:
     """A flow field ``field(x, t) -> vec3`` used as a force: its value is the acceleration [m/s²]."""
 
     @ti.func
-    def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+    def accelerate(x: vec3, v: vec3, m: float, t: float) -> vec3:
         return field(x, t)
     return AccelerationTerm(name, accelerate)

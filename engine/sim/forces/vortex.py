@@ -98,7 +98,7 @@ class Vortex:
         inv_depth = 1.0 / self.inflow_depth if has_depth else 0.0
 
         @ti.func
-        def field(x: vec3, t: ti.f32) -> vec3:
+        def field(x: vec3, t: float) -> vec3:
             n = vec3(axis)
             d = x - vec3(centre)
             height = d.dot(n)

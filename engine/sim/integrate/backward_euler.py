@@ -52,20 +52,20 @@ class BackwardEulerSolver(NetworkSolver):
         super().__init__(stage)
         n = stage.node_count
         m = max(stage.spring_count, 1)
-        self.spring_dfdx = fields.matrix(3, 3, ti.f32, m)  # ∂f_a/∂x_a of each spring
-        self.spring_dfdv = fields.matrix(3, 3, ti.f32, m)
-        self.node_dfdx = fields.matrix(3, 3, ti.f32, n)  # node-local blocks (attractors)
-        self.node_dfdv = fields.matrix(3, 3, ti.f32, n)  # (drag)
-        self.diagonal = fields.vector(3, ti.f32, n)
-        self.rhs = fields.vector(3, ti.f32, n)
-        self.dv = fields.vector(3, ti.f32, n)
-        self.r = fields.vector(3, ti.f32, n)
-        self.z = fields.vector(3, ti.f32, n)
-        self.p = fields.vector(3, ti.f32, n)
-        self.q = fields.vector(3, ti.f32, n)
+        self.spring_dfdx = fields.matrix(3, 3, float, m)  # ∂f_a/∂x_a of each spring
+        self.spring_dfdv = fields.matrix(3, 3, float, m)
+        self.node_dfdx = fields.matrix(3, 3, float, n)  # node-local blocks (attractors)
+        self.node_dfdv = fields.matrix(3, 3, float, n)  # (drag)
+        self.diagonal = fields.vector(3, float, n)
+        self.rhs = fields.vector(3, float, n)
+        self.dv = fields.vector(3, float, n)
+        self.r = fields.vector(3, float, n)
+        self.z = fields.vector(3, float, n)
+        self.p = fields.vector(3, float, n)
+        self.q = fields.vector(3, float, n)
         self.blocks = (n + DOT_BLOCK - 1) // DOT_BLOCK
-        self.partial = fields.scalar(ti.f32, self.blocks)
-        self.scalars = fields.scalar(ti.f32, 8)
+        self.partial = fields.scalar(float, self.blocks)
+        self.scalars = fields.scalar(float, 8)
         self.done = fields.scalar(ti.i32, ())
 
     @ti.func
@@ -84,11 +84,11 @@ class BackwardEulerSolver(NetworkSolver):
             self.scalars[out] = s
 
     @ti.func
-    def _free(self, i: ti.i32, t: ti.f32) -> ti.i32:
+    def _free(self, i: ti.i32, t: float) -> ti.i32:
         return self.stage.alive(i) and not self.stage.driven(i, t)
 
     @ti.func
-    def _coupled(self, i: ti.i32, h: ti.f32, vector: ti.template(), with_velocity: ti.i32) -> vec3:
+    def _coupled(self, i: ti.i32, h: float, vector: ti.template(), with_velocity: ti.i32) -> vec3:
         """Σ over node i's springs of (h ∂f/∂v + h² ∂f/∂x)(u_i − u_j), or h ∂f/∂x (u_i − u_j) alone."""
         st = self.stage
         out = vec3(0.0)
@@ -104,14 +104,14 @@ class BackwardEulerSolver(NetworkSolver):
         return out
 
     @ti.func
-    def _apply(self, i: ti.i32, h: ti.f32, vector: ti.template()) -> vec3:
+    def _apply(self, i: ti.i32, h: float, vector: ti.template()) -> vec3:
         """(M − h ∂f/∂v − h² ∂f/∂x) applied to ``vector``, row i."""
         st = self.stage
         return (st.node_mass[i] * vector[i] - (h * self.node_dfdv[i] + h * h * self.node_dfdx[i]) @ vector[i]
                 - self._coupled(i, h, vector, 1))
 
     @ti.func
-    def prepare(self, t: ti.f32, h: ti.f32):
+    def prepare(self, t: float, h: float):
         st = self.stage
         p = st.pool
         st.compute_forces(p.position, p.velocity, t)
@@ -125,7 +125,7 @@ class BackwardEulerSolver(NetworkSolver):
                     e = d / length
                     ee = e.outer_product(e)
                     transverse = ti.max(1.0 - st.spring_rest[s] / length, 0.0)
-                    dfdx = -st.spring_k[s] * (ee + transverse * (ti.Matrix.identity(ti.f32, 3) - ee))
+                    dfdx = -st.spring_k[s] * (ee + transverse * (ti.Matrix.identity(float, 3) - ee))
                     dfdv = -st.spring_kd[s] * ee
                 self.spring_dfdx[s] = dfdx
                 self.spring_dfdv[s] = dfdv
@@ -142,7 +142,7 @@ class BackwardEulerSolver(NetworkSolver):
                 x, v = p.position[i], p.velocity[i]
                 f0 = st.force_on(i, p.position, t) + m * st.drag_explicit(i, x, v, t)
                 b = h * (f0 + h * (self.node_dfdx[i] @ v + self._coupled(i, h, p.velocity, 0)))
-                block = m * ti.Matrix.identity(ti.f32, 3) - h * self.node_dfdv[i] - h * h * self.node_dfdx[i]
+                block = m * ti.Matrix.identity(float, 3) - h * self.node_dfdv[i] - h * h * self.node_dfdx[i]
                 if ti.static(st.has_springs):
                     for k in range(st.node_spring_start[i], st.node_spring_start[i + 1]):
                         s = st.node_spring[k]
@@ -161,7 +161,7 @@ class BackwardEulerSolver(NetworkSolver):
             self.done[None] = self.scalars[BB] == 0.0
 
     @ti.func
-    def iterate(self, t: ti.f32, h: ti.f32):
+    def iterate(self, t: float, h: float):
         """One preconditioned CG iteration (a no-op once converged)."""
         st = self.stage
         for i in range(st.node_count):
@@ -195,12 +195,12 @@ class BackwardEulerSolver(NetworkSolver):
             self.p[i] = self.z[i] + self.scalars[BETA] * self.p[i]
 
     @ti.func
-    def _apply_dv(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, h: ti.f32):
+    def _apply_dv(self, i: ti.i32, x: vec3, v: vec3, t: float, h: float):
         v += self.dv[i]
         return x + h * v, v
 
     @ti.func
-    def finish(self, t: ti.f32, h: ti.f32):
+    def finish(self, t: float, h: float):
         self.stage.update_nodes(t, h, self._apply_dv)
 
     def substep_func(self):
@@ -208,7 +208,7 @@ class BackwardEulerSolver(NetworkSolver):
         solver = self
 
         @ti.func
-        def substep(t: ti.f32, dt: ti.f32):
+        def substep(t: float, dt: float):
             solver.prepare(t, dt)
             for _ in range(MAX_ITERATIONS):
                 if solver.done[None] == 0:
@@ -217,15 +217,15 @@ class BackwardEulerSolver(NetworkSolver):
         return substep
 
     @ti.kernel
-    def _prepare(self, t: ti.f32, dt: ti.f32):
+    def _prepare(self, t: float, dt: float):
         self.prepare(t, dt)
 
     @ti.kernel
-    def _iterate(self, t: ti.f32, dt: ti.f32):
+    def _iterate(self, t: float, dt: float):
         self.iterate(t, dt)
 
     @ti.kernel
-    def _finish(self, t: ti.f32, dt: ti.f32):
+    def _finish(self, t: float, dt: float):
         self.finish(t, dt)
 
     def parallel_steps(self, t0: float, dt: float, count: int) -> None:
@@ -263,11 +263,11 @@ class BackwardEuler:
         explicit, _stiff, _relax, jacobian_v = drag_functions(drags)
 
         @ti.func
-        def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
+        def step(x: vec3, v: vec3, m: float, t: float, dt: float):
             a0 = accelerate(x, v, m, t) + explicit(x, v, m, t)
             jx = jacobian_x(x, v, m, t)
             jv = jacobian_v(x, v, m, t)
-            system = ti.Matrix.identity(ti.f32, 3) - dt * jv - dt * dt * jx
+            system = ti.Matrix.identity(float, 3) - dt * jv - dt * dt * jx
             dv = system.inverse() @ (dt * (a0 + dt * (jx @ v)))
             v += dv
             x += dt * v

@@ -19,7 +19,7 @@ def summed_acceleration(terms):
     """``a(x, v, m, t)``: the sum of the terms' accelerations [m/s²]."""
 
     @ti.func
-    def accelerate(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+    def accelerate(x: vec3, v: vec3, m: float, t: float) -> vec3:
         a = vec3(0.0)
         for term in ti.static(terms):
             a += term.accelerate(x, v, m, t)
@@ -29,7 +29,7 @@ def summed_acceleration(terms):
 
 def summed_jacobian_x(terms):
     @ti.func
-    def jacobian(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+    def jacobian(x: vec3, v: vec3, m: float, t: float) -> mat3:
         j = mat3(0.0)
         for term in ti.static(terms):
             j += term.jacobian_x(x, v, m, t)
@@ -42,27 +42,27 @@ def drag_functions(drags):
     jacobian_v(x, v, m, t) -> mat3)`` over every drag term."""
 
     @ti.func
-    def explicit(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> vec3:
+    def explicit(x: vec3, v: vec3, m: float, t: float) -> vec3:
         a = vec3(0.0)
         for d in ti.static(drags):
             a += d.accelerate(x, v, m, t)
         return a
 
     @ti.func
-    def stiff(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> ti.i32:
+    def stiff(x: vec3, v: vec3, m: float, t: float, dt: float) -> ti.i32:
         rate = 0.0
         for d in ti.static(drags):
             rate += d.rate(x, v, m, t)
         return rate * dt > EXPLICIT_DRAG_LIMIT
 
     @ti.func
-    def relax(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32) -> vec3:
+    def relax(x: vec3, v: vec3, m: float, t: float, dt: float) -> vec3:
         for d in ti.static(drags):
             v = d.relax(x, v, m, t, dt)
         return v
 
     @ti.func
-    def jacobian_v(x: vec3, v: vec3, m: ti.f32, t: ti.f32) -> mat3:
+    def jacobian_v(x: vec3, v: vec3, m: float, t: float) -> mat3:
         j = mat3(0.0)
         for d in ti.static(drags):
             j += d.jacobian_v(x, v, m, t)

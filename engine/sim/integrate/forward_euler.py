@@ -27,7 +27,7 @@ class ForwardEulerSolver(NetworkSolver):
         stage = self.stage
 
         @ti.func
-        def euler(i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32):
+        def euler(i: ti.i32, x: vec3, v: vec3, t: float, dt: float):
             a = stage.force_on(i, stage.pool.position, t) / stage.node_mass[i]
             too_stiff = stage.drag_stiff(i, x, v, t, dt)
             if not too_stiff:
@@ -39,7 +39,7 @@ class ForwardEulerSolver(NetworkSolver):
             return x_new, v_new
 
         @ti.func
-        def substep(t: ti.f32, dt: ti.f32):
+        def substep(t: float, dt: float):
             stage.compute_forces(stage.pool.position, stage.pool.velocity, t)
             stage.update_nodes(t, dt, euler)
         return substep
@@ -59,7 +59,7 @@ class ForwardEuler:
         explicit, stiff, relax, _jv = drag_functions(drags)
 
         @ti.func
-        def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
+        def step(x: vec3, v: vec3, m: float, t: float, dt: float):
             a = accelerate(x, v, m, t)
             too_stiff = stiff(x, v, m, t, dt)
             if not too_stiff:

@@ -36,16 +36,16 @@ class RK4Solver(NetworkSolver):
     def __init__(self, stage):
         super().__init__(stage)
         n = stage.node_count
-        self.node_stage_x = fields.vector(3, ti.f32, n)
-        self.node_stage_v = fields.vector(3, ti.f32, n)
-        self.node_slope_x = fields.vector(3, ti.f32, n)
-        self.node_slope_v = fields.vector(3, ti.f32, n)
-        self.node_sum_x = fields.vector(3, ti.f32, n)
-        self.node_sum_v = fields.vector(3, ti.f32, n)
+        self.node_stage_x = fields.vector(3, float, n)
+        self.node_stage_v = fields.vector(3, float, n)
+        self.node_slope_x = fields.vector(3, float, n)
+        self.node_slope_v = fields.vector(3, float, n)
+        self.node_sum_x = fields.vector(3, float, n)
+        self.node_sum_v = fields.vector(3, float, n)
         self.node_split = fields.scalar(ti.i32, n)
 
     @ti.func
-    def _start(self, t: ti.f32, dt: ti.f32):
+    def _start(self, t: float, dt: float):
         """Stage 1 starts from the substep's state; the sums from zero."""
         st, p = self.stage, self.stage.pool
         for i in range(st.node_count):
@@ -56,7 +56,7 @@ class RK4Solver(NetworkSolver):
             self.node_split[i] = st.drag_stiff(i, p.position[i], p.velocity[i], t, dt)
 
     @ti.func
-    def _slopes(self, t: ti.f32, dt: ti.f32, k: ti.template()):
+    def _slopes(self, t: float, dt: float, k: ti.template()):
         """Stage k's slopes at t + NODES[k] dt, added with weight WEIGHTS[k] to the sums
         (nodes driven at the substep's start t follow their pins instead)."""
         st = self.stage
@@ -74,7 +74,7 @@ class RK4Solver(NetworkSolver):
                 self.node_slope_v[i] = a
 
     @ti.func
-    def _advance_stage(self, t: ti.f32, dt: ti.f32, k: ti.template()):
+    def _advance_stage(self, t: float, dt: float, k: ti.template()):
         """The state of stage k + 1, at t + NODES[k + 1] dt; pinned nodes at their pins."""
         st, p = self.stage, self.stage.pool
         for i in range(st.node_count):
@@ -85,7 +85,7 @@ class RK4Solver(NetworkSolver):
                 self.node_stage_x[i], self.node_stage_v[i] = st.pin_target(i, t + NODES[k + 1] * dt)
 
     @ti.func
-    def _finish(self, t: ti.f32, dt: ti.f32):
+    def _finish(self, t: float, dt: float):
         st, p = self.stage, self.stage.pool
         for i in range(st.node_count):
             if st.alive(i):
@@ -103,7 +103,7 @@ class RK4Solver(NetworkSolver):
         solver = self
 
         @ti.func
-        def substep(t: ti.f32, dt: ti.f32):
+        def substep(t: float, dt: float):
             solver._start(t, dt)
             for k in ti.static(range(4)):
                 solver._slopes(t, dt, k)
@@ -127,14 +127,14 @@ class RK4:
         explicit, stiff, relax, _jv = drag_functions(drags)
 
         @ti.func
-        def rhs(x: vec3, v: vec3, m: ti.f32, t: ti.f32, with_drag: ti.i32) -> vec3:
+        def rhs(x: vec3, v: vec3, m: float, t: float, with_drag: ti.i32) -> vec3:
             a = accelerate(x, v, m, t)
             if with_drag:
                 a += explicit(x, v, m, t)
             return a
 
         @ti.func
-        def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
+        def step(x: vec3, v: vec3, m: float, t: float, dt: float):
             split = stiff(x, v, m, t, dt)
             if split:
                 v = relax(x, v, m, t, 0.5 * dt)

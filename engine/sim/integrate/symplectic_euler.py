@@ -28,13 +28,13 @@ class SymplecticEulerSolver(NetworkSolver):
         stage = self.stage
 
         @ti.func
-        def kick_drift(i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32):
+        def kick_drift(i: ti.i32, x: vec3, v: vec3, t: float, dt: float):
             v += stage.force_on(i, stage.pool.position, t) / stage.node_mass[i] * dt
             v = stage.drag_relax(i, x, v, t, dt)
             return x + v * dt, v
 
         @ti.func
-        def substep(t: ti.f32, dt: ti.f32):
+        def substep(t: float, dt: float):
             stage.compute_forces(stage.pool.position, stage.pool.velocity, t)
             stage.update_nodes(t, dt, kick_drift)
         return substep
@@ -58,7 +58,7 @@ class SymplecticEuler:
         _explicit, _stiff, relax, _jv = drag_functions(drags)
 
         @ti.func
-        def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
+        def step(x: vec3, v: vec3, m: float, t: float, dt: float):
             v += accelerate(x, v, m, t) * dt
             v = relax(x, v, m, t, dt)
             x += v * dt

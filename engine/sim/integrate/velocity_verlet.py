@@ -39,16 +39,16 @@ class VelocityVerletSolver(NetworkSolver):
     def __init__(self, stage):
         super().__init__(stage)
         self.predict = stage.velocity_dependent
-        self.node_drift_x = fields.vector(3, ti.f32, stage.node_count)  # x_{n+1} [m]
-        self.node_half_v = fields.vector(3, ti.f32, stage.node_count)  # v_½ [m/s]
+        self.node_drift_x = fields.vector(3, float, stage.node_count)  # x_{n+1} [m]
+        self.node_half_v = fields.vector(3, float, stage.node_count)  # v_½ [m/s]
         if self.predict:
-            self.node_predict_v = fields.vector(3, ti.f32, stage.node_count)  # v* [m/s]
+            self.node_predict_v = fields.vector(3, float, stage.node_count)  # v* [m/s]
 
     def substep_func(self):
         stage, solver = self.stage, self
 
         @ti.func
-        def substep(t: ti.f32, dt: ti.f32):
+        def substep(t: float, dt: float):
             p = stage.pool
             stage.compute_forces(p.position, p.velocity, t)
             for i in range(stage.node_count):
@@ -94,7 +94,7 @@ class VelocityVerlet:
         _explicit, _stiff, relax, _jv = drag_functions(drags)
 
         @ti.func
-        def step(x: vec3, v: vec3, m: ti.f32, t: ti.f32, dt: ti.f32):
+        def step(x: vec3, v: vec3, m: float, t: float, dt: float):
             v = relax(x, v, m, t, 0.5 * dt)
             v += 0.5 * dt * accelerate(x, v, m, t)
             x += v * dt

@@ -62,7 +62,7 @@ class Oscillation(PinPath):
         amplitude, omega, phase = self.amplitude, 2.0 * math.pi * self.frequency, self.phase
 
         @ti.func
-        def follow(t: ti.f32):
+        def follow(t: float):
             angle = omega * t + phase
             return ti.math.vec3(amplitude) * ti.sin(angle), ti.math.vec3(amplitude) * (omega * ti.cos(angle))
         return follow
@@ -91,7 +91,7 @@ class Keyframes(PinPath):
         vec3 = ti.math.vec3
 
         @ti.func
-        def follow(t: ti.f32):
+        def follow(t: float):
             offset = vec3(offsets[0])
             velocity = vec3(0.0)
             if t >= times[count - 1]:

@@ -40,6 +40,7 @@ import taichi as ti
 
 from engine import checks
 from engine.sim import fields
+from engine.sim.precision import numpy_dtype
 from engine.sim.springs.hash_grid import HashGrid
 
 vec3 = ti.math.vec3
@@ -81,14 +82,14 @@ class SelfCollisionStage:
         self.stage = stage
         self.count = stage.node_count
         self.cell = float(thickness.max())
-        self.node_thickness = fields.scalar(ti.f32, self.count)
-        self.node_friction = fields.scalar(ti.f32, self.count)
+        self.node_thickness = fields.scalar(float, self.count)
+        self.node_friction = fields.scalar(float, self.count)
         self.node_group = fields.scalar(ti.i32, self.count)
-        fields.fill(self.node_thickness, thickness.astype(np.float32))
-        fields.fill(self.node_friction, friction.astype(np.float32))
+        fields.fill(self.node_thickness, thickness.astype(numpy_dtype()))
+        fields.fill(self.node_friction, friction.astype(numpy_dtype()))
         fields.fill(self.node_group, group.astype(np.int32))
-        self.correction_x = fields.vector(3, ti.f32, self.count)  # [m]
-        self.correction_v = fields.vector(3, ti.f32, self.count)  # [m/s]
+        self.correction_x = fields.vector(3, float, self.count)  # [m]
+        self.correction_v = fields.vector(3, float, self.count)  # [m/s]
         # Cubes twice the largest thickness: every node within a thickness of x lies in the
         # 2 x 2 x 2 cubes nearest x, 8 lookups instead of 27 with cubes one thickness wide.
         self.grid = HashGrid(self.count, 2.0 * self.cell, self.member)
@@ -125,14 +126,14 @@ class SelfCollisionStage:
         return found
 
     @ti.func
-    def inverse_mass(self, i: ti.i32, t: ti.f32) -> ti.f32:
+    def inverse_mass(self, i: ti.i32, t: float) -> float:
         w = 1.0 / self.stage.node_mass[i]
         if self.stage.driven(i, t):
             w = 0.0  # pinned nodes follow their pins, whatever touches them
         return w
 
     @ti.func
-    def resolve(self, t: ti.f32):
+    def resolve(self, t: float):
         """Push overlapping nodes apart at the end of a substep that ends at time t [s]."""
         p = self.stage.pool
         self.grid.rebuild(p.position)
@@ -144,7 +145,7 @@ class SelfCollisionStage:
                 # lies in the lower half of its cube.
                 scaled = xi / self.grid.cell
                 ci = self.grid.point_cell[i]
-                low = ci - ivec3(scaled - ti.cast(ci, ti.f32) < 0.5)
+                low = ci - ivec3(scaled - ti.cast(ci, float) < 0.5)
                 for o in range(8):  # always in this order
                     c = low + ivec3(o % 2, (o // 2) % 2, o // 4)
                     b = self.grid.bucket_of(c)
@@ -189,7 +190,7 @@ class SelfCollisionStage:
                 p.velocity[i] = v
 
     @ti.func
-    def excluded(self, i: ti.i32, j: ti.i32, h: ti.f32) -> ti.i32:
+    def excluded(self, i: ti.i32, j: ti.i32, h: float) -> ti.i32:
         """Neighbours in the mesh: same network and closer than h at rest, or joined by a spring."""
         out = 0
         if self.node_group[i] == self.node_group[j]:

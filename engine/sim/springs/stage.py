@@ -41,6 +41,7 @@ from engine.sim.forces.terms import EXPLICIT_DRAG_LIMIT
 from engine.sim.health import is_finite_state
 from engine.sim.integrate import SymplecticEuler
 from engine.sim.pool import Counter, ParticlePool, SlotState
+from engine.sim.precision import numpy_dtype
 from engine.sim.springs.self_collision import SelfCollisionStage
 from engine.sim.springs.topology import FIXED, FREE, NetworkTopology, adjacency
 
@@ -58,28 +59,28 @@ SERIAL_NODE_LIMIT = 64
 #: The stage's own fields, one element per node, spring or triangle (the
 #: solver's scratch and self-collision's fields are theirs).
 NODE_FIELDS = (
-    fields.FieldSpec("node_mass", ti.f32),
-    fields.FieldSpec("node_home", ti.f32, (3,)),  # starting position: the origin of pin paths
+    fields.FieldSpec("node_mass", float),
+    fields.FieldSpec("node_home", float, (3,)),  # starting position: the origin of pin paths
     fields.FieldSpec("node_pin", ti.i32),
-    fields.FieldSpec("node_release", ti.f32),  # time a pin lets go [s]
+    fields.FieldSpec("node_release", float),  # time a pin lets go [s]
     fields.FieldSpec("node_collides", ti.u8),
-    fields.FieldSpec("node_force", ti.f32, (3,)),
+    fields.FieldSpec("node_force", float, (3,)),
     fields.FieldSpec("_node_kind", ti.i32),
-    fields.FieldSpec("_node_velocity", ti.f32, (3,)),
+    fields.FieldSpec("_node_velocity", float, (3,)),
 )
 #: Only where some node's kind has drag.
-NODE_DRAG = fields.FieldSpec("node_drag", ti.f32)
+NODE_DRAG = fields.FieldSpec("node_drag", float)
 SPRING_FIELDS = (
     fields.FieldSpec("spring_ends", ti.i32, (2,)),
-    fields.FieldSpec("spring_rest", ti.f32),
-    fields.FieldSpec("spring_k", ti.f32),
-    fields.FieldSpec("spring_kd", ti.f32),
-    fields.FieldSpec("spring_force", ti.f32, (3,)),
+    fields.FieldSpec("spring_rest", float),
+    fields.FieldSpec("spring_k", float),
+    fields.FieldSpec("spring_kd", float),
+    fields.FieldSpec("spring_force", float, (3,)),
 )
 TRIANGLE_FIELDS = (
     fields.FieldSpec("triangle_nodes", ti.i32, (3,)),
-    fields.FieldSpec("triangle_cd", ti.f32),
-    fields.FieldSpec("triangle_force", ti.f32, (3,)),
+    fields.FieldSpec("triangle_cd", float),
+    fields.FieldSpec("triangle_force", float, (3,)),
 )
 
 
@@ -162,7 +163,7 @@ class NetworkStage:
             # end) with the sign of its end.
             layout += [(fields.FieldSpec("node_spring_start", ti.i32), n + 1),
                        (fields.FieldSpec("node_spring", ti.i32), springs.size),
-                       (fields.FieldSpec("node_spring_sign", ti.f32), springs.size)]
+                       (fields.FieldSpec("node_spring_sign", float), springs.size)]
         layout += [(spec, max(len(triangles), 1)) for spec in TRIANGLE_FIELDS]
         if NetworkStage.feels_air(topology, air):  # each node's triangles, likewise
             layout += [(fields.FieldSpec("node_triangle_start", ti.i32), n + 1),
@@ -195,7 +196,7 @@ class NetworkStage:
         fields.fill(self.node_spring_start, start)
         fields.fill(self.node_spring, rows)
         # The first end receives +f, the second -f.
-        fields.fill(self.node_spring_sign, np.where(corners == 0, 1.0, -1.0).astype(np.float32))
+        fields.fill(self.node_spring_sign, np.where(corners == 0, 1.0, -1.0).astype(numpy_dtype()))
 
     def _fill_triangles(self) -> None:
         """Triangles and their drag coefficients; with air, each node's triangles as a CSR list."""
@@ -262,12 +263,12 @@ class NetworkStage:
         return self.pool.state[i] == SlotState.ALIVE
 
     @ti.func
-    def driven(self, i: ti.i32, t: ti.f32) -> ti.i32:
+    def driven(self, i: ti.i32, t: float) -> ti.i32:
         """Node i follows its pin at time t (pinned and not yet released)."""
         return self.node_pin[i] != FREE and t < self.node_release[i]
 
     @ti.func
-    def compute_forces(self, x: ti.template(), v: ti.template(), t: ti.f32):
+    def compute_forces(self, x: ti.template(), v: ti.template(), t: float):
         """The network's internal forces for state (x, v) at time t, stored per spring and triangle."""
         if ti.static(self.has_springs):
             self.compute_spring_forces(x, v)
@@ -286,7 +287,7 @@ class NetworkStage:
             self.spring_force[s] = f
 
     @ti.func
-    def compute_triangle_forces(self, x: ti.template(), v: ti.template(), t: ti.f32):
+    def compute_triangle_forces(self, x: ti.template(), v: ti.template(), t: float):
         """Each triangle's air force, from its vertices' mean velocity relative to the wind."""
         for k in range(self.triangle_count):
             a, b, c = self.triangle_nodes[k][0], self.triangle_nodes[k][1], self.triangle_nodes[k][2]
@@ -298,7 +299,7 @@ class NetworkStage:
             self.triangle_force[k] = f
 
     @ti.func
-    def force_on(self, i: ti.i32, x: ti.template(), t: ti.f32) -> vec3:
+    def force_on(self, i: ti.i32, x: ti.template(), t: float) -> vec3:
         """Node i's force [N]: gravity, force fields at x[i], and its share of the stored
         spring and triangle forces (call :meth:`compute_forces` first)."""
         m = self.node_mass[i]
@@ -314,7 +315,7 @@ class NetworkStage:
         return f
 
     @ti.func
-    def field_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> mat3:
+    def field_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: float) -> mat3:
         """∂a/∂x of the force fields at node i [1/s²]."""
         j = mat3(0.0)
         for term in ti.static(self.field_terms):
@@ -322,14 +323,14 @@ class NetworkStage:
         return j
 
     @ti.func
-    def _drag_k(self, i: ti.i32) -> ti.f32:
+    def _drag_k(self, i: ti.i32) -> float:
         k = 0.0
         if ti.static(self.has_drag):
             k = self.node_drag[i] / self.node_mass[i]
         return k
 
     @ti.func
-    def drag_explicit(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> vec3:
+    def drag_explicit(self, i: ti.i32, x: vec3, v: vec3, t: float) -> vec3:
         """Node i's point-drag acceleration [m/s²] (zero without drag)."""
         a = vec3(0.0)
         if ti.static(self.has_drag):
@@ -337,7 +338,7 @@ class NetworkStage:
         return a
 
     @ti.func
-    def drag_relax(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32) -> vec3:
+    def drag_relax(self, i: ti.i32, x: vec3, v: vec3, t: float, dt: float) -> vec3:
         """Node i's velocity after an exact drag sub-step of dt."""
         if ti.static(self.has_drag):
             wind = self.wind_at(x, t)
@@ -345,7 +346,7 @@ class NetworkStage:
         return v
 
     @ti.func
-    def drag_stiff(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32, dt: ti.f32) -> ti.i32:
+    def drag_stiff(self, i: ti.i32, x: vec3, v: vec3, t: float, dt: float) -> ti.i32:
         """Whether explicit drag would be unsafe for node i over dt."""
         stiff = 0
         if ti.static(self.has_drag):
@@ -353,14 +354,14 @@ class NetworkStage:
         return stiff
 
     @ti.func
-    def drag_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: ti.f32) -> mat3:
+    def drag_jacobian(self, i: ti.i32, x: vec3, v: vec3, t: float) -> mat3:
         j = mat3(0.0)
         if ti.static(self.has_drag):
             j = drag_jacobian(v - self.wind_at(x, t), self._drag_k(i))
         return j
 
     @ti.func
-    def pin_target(self, i: ti.i32, t: ti.f32):
+    def pin_target(self, i: ti.i32, t: float):
         """Where a pinned node must be at time ``t``, and its velocity."""
         home = self.node_home[i]
         offset, velocity = vec3(0.0), vec3(0.0)
@@ -384,7 +385,7 @@ class NetworkStage:
             ti.atomic_add(self.pool.counters[Counter.NONFINITE], 1)
 
     @ti.func
-    def update_nodes(self, t: ti.f32, dt: ti.f32, update: ti.template()):
+    def update_nodes(self, t: float, dt: float, update: ti.template()):
         """The loop every one-stage integrator shares: pinned nodes follow their
         pins, free ones take ``update(i, x, v, t, dt) -> (x, v)``, then all collide
         and are stored."""
@@ -399,7 +400,7 @@ class NetworkStage:
                 self.finish_node(i, x, v)
 
     @ti.kernel
-    def _evaluate_forces(self, t: ti.f32):
+    def _evaluate_forces(self, t: float):
         p = self.pool
         self.compute_forces(p.position, p.velocity, t)
         for i in range(self.node_count):
@@ -421,14 +422,14 @@ class NetworkStage:
                     p.previous_position[i] = p.position[i]
 
     @ti.func
-    def _end(self, dt: ti.f32):
+    def _end(self, dt: float):
         p = self.pool
         if ti.static(p.has_age):
             for i in range(self.node_count):
                 p.age[i] += dt
 
     @ti.kernel
-    def substep(self, t: ti.f32, dt: ti.f32, first: ti.i32):
+    def substep(self, t: float, dt: float, first: ti.i32):
         """One substep, its loops parallel."""
         self._begin(first)
         self._integrator_substep(t, dt)
@@ -436,7 +437,7 @@ class NetworkStage:
         self._end(dt)
 
     @ti.kernel
-    def _steps_serial(self, t0: ti.f32, dt: ti.f32, count: ti.i32):
+    def _steps_serial(self, t0: float, dt: float, count: ti.i32):
         """``count`` substeps in one launch, on one thread."""
         ti.loop_config(serialize=True)
         for s in range(count):
@@ -446,13 +447,13 @@ class NetworkStage:
             self._end(dt)
 
     @ti.func
-    def _collide_self(self, t: ti.f32):
+    def _collide_self(self, t: float):
         """Self-collision after the integration of a substep that ends at time t [s]."""
         if ti.static(self.has_self_collision):
             self.self_collision.resolve(t)
 
     @ti.kernel
-    def _collide_self_kernel(self, t: ti.f32):
+    def _collide_self_kernel(self, t: float):
         self._collide_self(t)
 
     @ti.kernel
@@ -461,7 +462,7 @@ class NetworkStage:
         self._begin(first)
 
     @ti.kernel
-    def _end_kernel(self, dt: ti.f32):
+    def _end_kernel(self, dt: float):
         self._end(dt)
 
     def end_substep(self, t: float, dt: float) -> None:

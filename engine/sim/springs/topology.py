@@ -20,6 +20,7 @@ import numpy as np
 
 from engine import checks
 from engine.errors import EmberError
+from engine.sim.precision import numpy_dtype
 from engine.sim.springs.network import Pin, PinPath, SpringLayer, SpringNetwork, concatenate_layers
 
 #: node_pin values: free nodes, and nodes held where they started (paths count from 0).
@@ -63,15 +64,15 @@ class NetworkTopology:
         offsets: (networks + 1,) int64, each network's first node; the last is n.
         node_kind: (n,) int32 particle-kind index of each node.
         node_collides: (n,) uint8, 1 where the node's kind meets the scene's colliders.
-        node_drag: (n,) float32 ½ ρ c_d a [kg/m] (point drag), or ``None`` when no kind has drag.
-        node_mass: (n,) float32 [kg].
-        node_position, node_velocity: (n, 3) float32 starting state [m], [m/s].
+        node_drag: (n,) float ½ ρ c_d a [kg/m] (point drag), or ``None`` when no kind has drag.
+        node_mass: (n,) float [kg].
+        node_position, node_velocity: (n, 3) float starting state [m], [m/s].
         node_pin: (n,) int32 :data:`FREE`, :data:`FIXED`, or an index into ``pin_paths``.
-        node_release: (n,) float32 time a pin lets go [s] (3e38: never).
+        node_release: (n,) float time a pin lets go [s] (3e38: never).
         pin_paths: the :class:`PinPath` of each moving pin, as ``node_pin`` indexes them.
         spring_ends: (m, 2) int32 node pairs.
-        spring_rest, spring_stiffness, spring_damping: (m,) float32 [m], [N/m], [N·s/m].
-        triangle_nodes: (t, 3) int32; triangle_cd: (t,) float32 drag coefficient.
+        spring_rest, spring_stiffness, spring_damping: (m,) float [m], [N/m], [N·s/m].
+        triangle_nodes: (t, 3) int32; triangle_cd: (t,) float drag coefficient.
     """
 
     networks: tuple[SpringNetwork, ...]
@@ -107,25 +108,25 @@ class NetworkTopology:
         return cls(
             networks=networks, offsets=offsets,
             node_kind=per_node(kinds, np.int32), node_collides=per_node(collides, np.uint8),
-            node_drag=None if drags is None else per_node(drags, np.float32),
-            node_mass=_joined([n.masses for n in networks], (), np.float32),
-            node_position=_joined([n.positions for n in networks], (3,), np.float32),
-            node_velocity=_joined([n.velocities for n in networks], (3,), np.float32),
+            node_drag=None if drags is None else per_node(drags, numpy_dtype()),
+            node_mass=_joined([n.masses for n in networks], (), numpy_dtype()),
+            node_position=_joined([n.positions for n in networks], (3,), numpy_dtype()),
+            node_velocity=_joined([n.velocities for n in networks], (3,), numpy_dtype()),
             node_pin=node_pin, node_release=node_release, pin_paths=pin_paths,
             spring_ends=_joined([n.springs + o for n, o in zip(networks, offsets)], (2,), np.int32),
-            spring_rest=_joined([n.rest_lengths for n in networks], (), np.float32),
-            spring_stiffness=_joined([n.stiffness for n in networks], (), np.float32),
-            spring_damping=_joined([n.damping for n in networks], (), np.float32),
+            spring_rest=_joined([n.rest_lengths for n in networks], (), numpy_dtype()),
+            spring_stiffness=_joined([n.stiffness for n in networks], (), numpy_dtype()),
+            spring_damping=_joined([n.damping for n in networks], (), numpy_dtype()),
             triangle_nodes=_joined([n.triangles + o for n, o in zip(networks, offsets)], (3,), np.int32),
             triangle_cd=_joined([np.full(len(n.triangles), n.drag_coefficient) for n in networks], (),
-                                np.float32))
+                                numpy_dtype()))
 
     @staticmethod
     def _pins(networks, offsets) -> tuple[np.ndarray, np.ndarray, tuple[PinPath, ...]]:
         """``(node_pin, node_release, pin_paths)``: every pin of every network, a path per moving pin."""
         count = int(offsets[-1])
         pin = np.full(count, FREE, np.int32)
-        release = np.full(count, 3.0e38, np.float32)
+        release = np.full(count, 3.0e38, numpy_dtype())
         paths = []
         for network, offset in zip(networks, offsets):
             for p in network.pins:
