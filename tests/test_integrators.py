@@ -126,8 +126,8 @@ def test_network_solvers_allocate_the_scratch_they_declare(name):
         return sum(f.to_numpy().nbytes // count for f in owned if f.shape[:1] == (count,))
 
     assert (nodes, springs) == (35, 58)
-    assert bytes_per(nodes) == solver.node_scratch_bytes
-    assert bytes_per(springs) == solver.spring_scratch_bytes
+    assert bytes_per(nodes) == solver.scratch_bytes(1, 0)
+    assert bytes_per(springs) == solver.scratch_bytes(0, 1)
 
 
 @pytest.mark.parametrize("name", [n for n in preset_names() if load_scene(n).networks])

@@ -134,8 +134,7 @@ def _network_scratch_bytes(topology: NetworkTopology, integrator: str | None) ->
     """The scratch the network solver of ``integrator`` declares for ``topology`` (the largest
     of any integrator's when it is ``None``)."""
     solvers = [INTEGRATORS[name].network_solver for name in ([integrator] if integrator else INTEGRATORS)]
-    return max(s.node_scratch_bytes * topology.node_count + s.spring_scratch_bytes * topology.spring_count
-               for s in solvers)
+    return max(s.scratch_bytes(topology.node_count, topology.spring_count) for s in solvers)
 
 
 def _image_bytes(scene: Scene, width: int, height: int) -> int:

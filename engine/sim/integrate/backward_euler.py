@@ -23,15 +23,17 @@ from typing import ClassVar
 
 import taichi as ti
 
-from engine.sim import fields
+from engine.sim import fields, precision
 from engine.sim.integrate.common import drag_functions, summed_acceleration, summed_jacobian_x
 from engine.sim.integrate.network_solver import NetworkSolver
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
-#: CG stops when |r| < TOLERANCE |b|, or after MAX_ITERATIONS.
-TOLERANCE = 1e-5
+#: CG stops when |r| < tolerance |b|, or after MAX_ITERATIONS: 1e-5 in float32 (about a hundred
+#: times its rounding), 1e-12 in float64, so that the solve's residual stays below the method's own
+#: error at every step the report sweeps.
+TOLERANCES = {"f32": 1e-5, "f64": 1e-12}
 MAX_ITERATIONS = 200
 #: Nodes per partial sum of a dot product.
 DOT_BLOCK = 256
@@ -43,13 +45,14 @@ RZ, PQ, ALPHA, BETA, RR, BB, ITERATIONS = range(7)
 class BackwardEulerSolver(NetworkSolver):
     """The persistent fields and loops of the implicit network step."""
 
-    # Two 3 x 3 float32 blocks per spring; per node two blocks and seven vectors
+    # Two 3 x 3 blocks per spring; per node two blocks and seven vectors
     # (and one float per DOT_BLOCK nodes for the partial sums).
-    node_scratch_bytes = 2 * 36 + 7 * 12
-    spring_scratch_bytes = 2 * 36
+    node_scratch_floats = 2 * 9 + 7 * 3
+    spring_scratch_floats = 2 * 9
 
     def __init__(self, stage):
         super().__init__(stage)
+        self.tolerance = TOLERANCES[precision.current()]
         n = stage.node_count
         m = max(stage.spring_count, 1)
         self.spring_dfdx = fields.matrix(3, 3, float, m)  # ∂f_a/∂x_a of each spring
@@ -189,7 +192,7 @@ class BackwardEulerSolver(NetworkSolver):
             self.scalars[BETA] = beta
             if self.done[None] == 0:
                 self.scalars[ITERATIONS] += 1
-            if self.scalars[RR] <= TOLERANCE * TOLERANCE * self.scalars[BB]:
+            if self.scalars[RR] <= ti.static(self.tolerance**2) * self.scalars[BB]:
                 self.done[None] = 1
         for i in range(st.node_count):
             self.p[i] = self.z[i] + self.scalars[BETA] * self.p[i]

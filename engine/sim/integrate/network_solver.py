@@ -14,6 +14,8 @@ from typing import ClassVar
 
 import taichi as ti
 
+from engine.sim import fields
+
 
 @ti.data_oriented
 class NetworkSolver(abc.ABC):
@@ -24,10 +26,19 @@ class NetworkSolver(abc.ABC):
             the solver reads the stage's forces, pins and colliders and writes its nodes.
     """
 
-    #: Scratch bytes the solver allocates per node and per spring; the memory
-    #: estimate (:func:`engine.build.world.estimate_bytes`) reads them before a build.
-    node_scratch_bytes: ClassVar[int] = 0
-    spring_scratch_bytes: ClassVar[int] = 0
+    #: Scratch the solver allocates per node and per spring, in floats of the
+    #: precision (4 or 8 bytes) and in 4-byte integers; the memory estimate
+    #: (:func:`engine.build.memory.estimate_bytes`) reads them before a build.
+    node_scratch_floats: ClassVar[int] = 0
+    node_scratch_ints: ClassVar[int] = 0
+    spring_scratch_floats: ClassVar[int] = 0
+
+    @classmethod
+    def scratch_bytes(cls, nodes: int, springs: int) -> int:
+        """Bytes of the solver's scratch for ``nodes`` nodes and ``springs`` springs in the running precision."""
+        real = fields.itemsize(float)
+        return (cls.node_scratch_floats * real + cls.node_scratch_ints * 4) * nodes \
+            + cls.spring_scratch_floats * real * springs
 
     def __init__(self, stage):
         self.stage = stage

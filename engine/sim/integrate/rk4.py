@@ -31,7 +31,7 @@ class RK4Solver(NetworkSolver):
     (m/s, m/s²), their weighted sums, and whether the node's drag is split off.
     """
 
-    node_scratch_bytes = 6 * 12 + 4
+    node_scratch_floats, node_scratch_ints = 6 * 3, 1
 
     def __init__(self, stage):
         super().__init__(stage)

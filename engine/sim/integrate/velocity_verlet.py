@@ -34,7 +34,7 @@ class VelocityVerletSolver(NetworkSolver):
     the predictor v* only where some force depends on velocity.
     """
 
-    node_scratch_bytes = 3 * 12  # at most: v* only with velocity-dependent forces
+    node_scratch_floats = 3 * 3  # at most: v* only with velocity-dependent forces
 
     def __init__(self, stage):
         super().__init__(stage)

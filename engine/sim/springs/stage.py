@@ -471,6 +471,11 @@ class NetworkStage:
             self._collide_self_kernel(t)
         self._end_kernel(dt)
 
+    def run_in_one_launch(self, t0: float, dt: float, count: int) -> None:
+        """``count`` steps of ``dt`` [s] from ``t0`` in one launch on one thread, whatever the size:
+        what the integrator report times, so that its time is the method's work and not launches."""
+        self._steps_serial(t0, dt, count)
+
     def run(self, t0: float, dt: float, count: int) -> None:
         """``count`` steps of ``dt`` [s] from time ``t0``; serial in one launch while small,
         otherwise in parallel as the integrator's solver launches them."""
