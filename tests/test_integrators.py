@@ -12,7 +12,7 @@ from engine import Burst, Emitter, ParticleKind, Point, Scene
 from engine.app.discovery import load_scene, preset_names
 from engine.build.stability import resolve_substeps
 from engine.report import problems, stability
-from engine.report.sweep import energy_drift, measured_order, sweep
+from engine.report.sweep import energy_drift, measured_order, rounding_floor, sweep
 from engine.sim.integrate import INTEGRATORS
 from engine.sim.springs import SpringLayer, cloth_grid
 
@@ -21,14 +21,20 @@ EXPECTED = {"forward-euler": 1, "symplectic-euler": 1, "velocity-verlet": 2, "rk
 
 @pytest.mark.parametrize("make", [problems.drag_fall, problems.damped_oscillator, problems.kepler])
 def test_measured_orders_of_convergence(make):
-    """Orders (1, 1, 2, 4, 1) within 0.2, fitted on the finest steps above float32 rounding.
-    On the e = 0.6 orbit RK4 reaches float32 rounding while its error still falls
-    faster than the asymptotic h^4 (periapsis is resolved late), so its fit is
-    only bounded below there."""
+    """Orders (1, 1, 2, 4, 1) within 0.2 in float32, fitted by the report's rule (engine.report.sweep).
+    RK4 reaches float32 rounding within two or three steps of the sweep: where fewer than three points
+    are left above it there is no fit, and the errors must then be on the rounding floor. On the
+    e = 0.6 orbit it reaches rounding while its error still falls faster than the asymptotic h^4
+    (periapsis is resolved late), so its fit is only bounded below there (tests/test_precision.py
+    holds every order to 0.2 in float64)."""
     problem = make()
-    runs = sweep(problem, repeats=0)
+    runs = sweep(problem, repeats=1, budget=0, timed_copy_steps=0)  # the fewest copies, no long timing runs
     for name, expected in EXPECTED.items():
-        order = measured_order([r for r in runs if r.integrator == name], problem.scale)
+        mine = [r for r in runs if r.integrator == name]
+        order = measured_order(mine, problem.scale)
+        if order is None and name == "rk4":
+            assert min(r.error for r in mine) <= rounding_floor(mine[0], problem.scale)
+            continue
         assert order is not None, name
         if problem.name == "kepler" and name == "rk4":
             assert order > expected - 0.2, name
@@ -43,14 +49,52 @@ def test_symplectic_methods_keep_the_oscillator_energy_bounded_forward_euler_gro
     the energy by 1 + (omega h)^2 every step: over 200 steps (while the swing
     stays small enough for the spring to be linear) by 1.01^200."""
     oscillator = problems.damped_oscillator(zeta=0.0, name="undamped")
-    end, worst = energy_drift(oscillator.build, 100_000, 0.01, "symplectic-euler")
+    end, worst, _half = energy_drift(oscillator.build, 100_000, 0.01, "symplectic-euler")
     assert worst < 0.055 and end < 0.055
-    end, worst = energy_drift(oscillator.build, 100_000, 0.01, "velocity-verlet")
+    end, worst, _half = energy_drift(oscillator.build, 100_000, 0.01, "velocity-verlet")
     assert worst < 0.003
-    end, _worst = energy_drift(oscillator.build, 200, 0.01, "forward-euler")
+    end, _worst, _half = energy_drift(oscillator.build, 200, 0.01, "forward-euler")
     assert end == pytest.approx(1.01**200 - 1, rel=0.02)
     verdicts = dict(stability.stability_table(["forward-euler"]))
     assert verdicts["spring k = 1e+03 N/m, m = 0.01 kg, dt = 1/1200 s"]["forward-euler"] in ("unstable", "NaN")
+
+
+@pytest.mark.parametrize("name", ["symplectic-euler", "velocity-verlet"])
+def test_symplectic_energy_error_has_no_secular_growth_over_a_million_steps(name):
+    """10^6 steps at omega h = 0.1 in one launch each 2 % of the way: the largest energy error of the whole
+    run is the largest of its first half (to 5 %, room for sampling a bounded oscillation at other
+    phases); float32 rounding alone walks the energy by about sqrt(1e6) 6e-8 = 6e-5, far below that."""
+    oscillator = problems.damped_oscillator(zeta=0.0, name="undamped")
+    _end, worst, first_half = energy_drift(oscillator.build, 1_000_000, 0.01, name)
+    assert first_half > 0 and worst <= 1.05 * first_half
+
+
+def test_a_particle_at_1e5_m_s_never_tunnels_through_a_plane():
+    """4 km a step toward a plane 1 m away: every method's collision puts it back on the free side."""
+    case = next(c for c in stability.cases() if c.check == "plane")
+    for name in INTEGRATORS:
+        assert stability.classify(case, name) == "stays above", name
+
+
+def test_a_rope_of_k_1e7_at_24_fps_is_stable_with_the_substeps_auto_chooses():
+    """k = 1e7 N/m on 21 nodes of 24 g: omega_max is near 2 sqrt(k/m) = 4e4 rad/s, so symplectic Euler
+    needs omega dt < 2, that is at least (1/24) 4e4 / 2 = 850 substeps a frame; auto takes them
+    (with its safety factor) and the rope stays stable."""
+    verdict, substeps = stability.stiff_rope("symplectic-euler")
+    assert verdict == "stable"
+    assert substeps >= (1 / 24) * 2 * math.sqrt(1e7 / (0.5 / 21)) / 2 * 0.99
+
+
+def test_the_eccentric_orbit_keeps_its_energy_under_the_symplectic_methods():
+    """e = 0.95 at 20000 steps a period, both runs ending at periapsis, where the swing of a symplectic
+    method's energy error is largest: after 100 periods velocity Verlet's error is no more than twice
+    that after 10 (a secular drift would make it ten times); forward Euler gains energy every step and
+    ends unbound or far above it."""
+    verlet_10, _phase = stability.eccentric_orbit("velocity-verlet", periods=10)
+    verlet_100, _phase = stability.eccentric_orbit("velocity-verlet", periods=100)
+    assert 0 < verlet_100 <= 2 * verlet_10
+    euler, _phase = stability.eccentric_orbit("forward-euler")
+    assert not math.isfinite(euler) or euler > 10 * verlet_100
 
 
 def test_largest_stable_step_matches_the_theory():

@@ -20,6 +20,8 @@ from engine.build.memory import estimate_bytes
 from engine.build.world import World
 from engine.errors import EmberError
 from engine.report import problems
+from engine.report.sweep import asymptotic_points, measured_order, sweep
+from engine.report.write import EXPECTED_ORDER, ORDER_TOLERANCE
 from engine.sim import precision
 from engine.sim.fields import itemsize
 
@@ -113,3 +115,54 @@ def test_a_checkpoint_records_its_precision_and_the_other_refuses_it():
     with pytest.raises(EmberError, match="^the checkpoint was made with precision f64, not f32$"):
         checkpoint.restore_bytes(other, saved)
     assert ti.lang.impl.get_runtime().default_fp == ti.f32
+
+
+@pytest.mark.parametrize("make", [problems.free_flight, problems.drag_fall, problems.damped_oscillator, problems.kepler,
+                                  problems.stiff_chain])
+def test_float64_orders_are_the_theory_s_on_every_problem(make):
+    """In float64 every method's fitted order (the report's rule) is within ORDER_TOLERANCE = 0.2 of the
+    theory's, the stiff chain included (backward Euler from N = 800 steps on, where omega dt = 0.13 for
+    its fastest mode), except where the method is exact on the problem (free flight, second order and
+    up): there every error is on the float64 rounding floor, below 1e-9 of the problem's size."""
+    _start("f64")
+    problem = make()
+    runs = sweep(problem, repeats=1, budget=0, timed_copy_steps=0)  # the fewest copies, no long timing runs
+    for name, expected in EXPECTED_ORDER.items():
+        mine = [r for r in runs if r.integrator == name]
+        order = measured_order(mine, problem.scale)
+        if order is None:
+            assert problem.name == "free_flight" and expected >= 2, name
+            assert max(r.error for r in mine) < 1e-9 * problem.scale, name
+            continue
+        assert abs(order - expected) <= ORDER_TOLERANCE, (name, order)
+        assert len(asymptotic_points(mine, problem.scale)) >= 3
+
+
+def test_the_fit_leaves_out_blown_up_pre_asymptotic_and_rounded_points():
+    """Synthetic errors of a second-order method: blown up at the coarsest step, a pre-asymptotic
+    slope of 3 next, then exactly C h^2, then the float32 rounding floor: the fit takes the h^2 points
+    only and measures 2 (to rounding of the logarithms)."""
+    from engine.report.sweep import Run
+
+    steps = [10, 20, 40, 80, 160, 320, 640, 1280, 2560]
+    errors = [5.0, 0.08, 1e-2, 2.5e-3, 6.25e-4, 1.5625e-4, 3.90625e-5, 1e-9, 1e-9]
+    runs = [Run("p", "m", "f32", 1.0 / n, n, n, e, 1.0, 1, 0.0, n) for n, e in zip(steps, errors)]
+    chosen = asymptotic_points(runs, scale=1.0)
+    assert sorted(r.steps for r in chosen) == [40, 80, 160, 320, 640]
+    assert measured_order(runs, 1.0) == pytest.approx(2.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["f32", "f64"])
+def test_the_solvers_scratch_is_counted_in_the_precision(name):
+    """Backward Euler's and RK4's scratch per node and per spring, as the memory estimate reads it, is what
+    their fields hold, in 4- or 8-byte floats."""
+    _start(name)
+    for integrator in ("backward-euler", "rk4"):
+        system = problems.System([[0, 0, 0], [1, 0, 0], [2, 0, 0]], springs=[[0, 1], [1, 2]], stiffness=10.0,
+                                 integrator=integrator)
+        solver = system.stage.solver
+        owned = [v for v in vars(solver).values() if isinstance(v, ti.Field)]
+        per_node = sum(f.to_numpy().nbytes // 3 for f in owned if f.shape[:1] == (3,))
+        per_spring = sum(f.to_numpy().nbytes // 2 for f in owned if f.shape[:1] == (2,))
+        assert per_node == solver.scratch_bytes(1, 0), integrator
+        assert per_spring == solver.scratch_bytes(0, 1), integrator

@@ -24,6 +24,7 @@ from engine.outputs import exr
 from engine.outputs.atlas import DEFAULT_MAX_SIDE
 from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING
 from engine.report import write_report
+from engine.report.write import PRECISIONS as PRECISION_ORDER
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
 from engine.sim.pool import BOOKKEEPING_BYTES, CATALOG
@@ -85,6 +86,8 @@ def _add_report(commands) -> None:
     parser.add_argument("--out", default="renders/report", help="output folder (default renders/report)")
     parser.add_argument("--quick", action="store_true",
                         help="fewer repeats, shorter drift runs, gravitation up to 1e4 bodies (about two minutes)")
+    parser.add_argument("--precision", choices=list(PRECISIONS),
+                        help="sweep in this precision only (default: f64, then f32)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
 
 
@@ -276,8 +279,13 @@ def _report(args) -> int:
         raise EmberError("ember report draws its plots with matplotlib: pip install 'ember[report]'")
     out = Path(args.out)
     check_output_dir(out)
-    runtime.init("cpu", threads=args.threads)
-    write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr))
+    precisions = (args.precision,) if args.precision else PRECISION_ORDER
+
+    def start(precision: str) -> None:
+        runtime.init("cpu", threads=args.threads, precision=precision)
+
+    write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr), start=start,
+                 precisions=precisions)
     print(f"wrote {out / 'runs.csv'}, {out / 'summary.md'} and the work-precision plots")
     return 0
 

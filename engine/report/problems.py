@@ -34,7 +34,7 @@ class Problem:
     description: str
     final_time: float
     steps: tuple[int, ...]  # step counts of the sweep, coarse to fine
-    build: object  # build(integrator, dt) -> System
+    build: object  # build(integrator, dt, copies=1) -> System
     error: object  # error(system) -> float [m]
     scale: float = 1.0  # the problem's size [m]: float32 rounds at about 1e-6 of it
     smooth: bool = True
@@ -45,8 +45,8 @@ def free_flight() -> Problem:
     x0, v0, g = np.array([[0.0, 1.0, 0.0]]), np.array([[3.0, 12.0, -1.0]]), np.array([0.0, -9.81, 0.0])
     t_end = 2.0
 
-    def build(integrator, dt):
-        return System(x0, v0, masses=1.0, gravity=tuple(g), integrator=integrator, dt=dt)
+    def build(integrator, dt, copies=1):
+        return System(x0, v0, masses=1.0, gravity=tuple(g), integrator=integrator, dt=dt, copies=copies)
 
     def error(system):
         exact = x0 + v0 * system.time + 0.5 * g * system.time**2
@@ -61,8 +61,9 @@ def drag_fall() -> Problem:
     terminal = math.sqrt(m * g / c)
     t_end = 3.0
 
-    def build(integrator, dt):
-        return System([[0.0, y0, 0.0]], masses=m, gravity=(0.0, -g, 0.0), drag=c, integrator=integrator, dt=dt)
+    def build(integrator, dt, copies=1):
+        return System([[0.0, y0, 0.0]], masses=m, gravity=(0.0, -g, 0.0), drag=c, integrator=integrator, dt=dt,
+                      copies=copies)
 
     def error(system):
         t = system.time
@@ -79,9 +80,9 @@ def damped_oscillator(zeta: float = 0.1, name: str = "damped_oscillator") -> Pro
     c = 2.0 * zeta * m * omega
     t_end = 2.0
 
-    def build(integrator, dt):
+    def build(integrator, dt, copies=1):
         return System([[0.0, 0.0, 0.0], [1.0 + x0, 0.0, 0.0]], masses=[1.0, m], springs=[[0, 1]], rest_lengths=[1.0],
-                      stiffness=k, damping=c, pinned=[0], integrator=integrator, dt=dt)
+                      stiffness=k, damping=c, pinned=[0], integrator=integrator, dt=dt, copies=copies)
 
     wd = omega * math.sqrt(1.0 - zeta**2)
 
@@ -107,7 +108,7 @@ def damped_oscillator(zeta: float = 0.1, name: str = "damped_oscillator") -> Pro
 def kepler_state(t: float, a: float, e: float, gm: float) -> tuple[np.ndarray, np.ndarray]:
     """Position and velocity at time t of a Kepler orbit from periapsis on +x, moving along +y."""
     n = math.sqrt(gm / a**3)
-    mean = n * t
+    mean = math.fmod(n * t, 2.0 * math.pi)  # Newton's method below converges from pi for every e < 1 on [0, 2 pi)
     anomaly = mean if e < 0.8 else math.pi
     for _ in range(50):
         anomaly -= (anomaly - e * math.sin(anomaly) - mean) / (1.0 - e * math.cos(anomaly))
@@ -124,9 +125,9 @@ def kepler(e: float = 0.6) -> Problem:
     r_p = a * (1.0 - e)
     v_p = math.sqrt(gm * (1.0 + e) / r_p)
 
-    def build(integrator, dt):
+    def build(integrator, dt, copies=1):
         return System([[r_p, 0.0, 0.0]], [[0.0, v_p, 0.0]], masses=1.0, attractors=(Attractor((0, 0, 0), gm),),
-                      integrator=integrator, dt=dt)
+                      integrator=integrator, dt=dt, copies=copies)
 
     def error(system):
         # The whole state's error, velocity scaled by the mean motion (see damped_oscillator).
@@ -137,7 +138,7 @@ def kepler(e: float = 0.6) -> Problem:
 
     # 0.7 of a period: past periapsis and apoapsis, where no symmetry cancels the error.
     return Problem("kepler", f"Kepler orbit, eccentricity {e:g}, 0.7 of a period (exact: Kepler's equation)",
-                   0.7 * period, (50, 70, 100, 120, 140, 170, 200, 400, 800, 1600, 3200, 6400), build, error,
+                   0.7 * period, (50, 70, 100, 140, 200, 400, 800, 1600, 3200, 6400, 12800, 25600), build, error,
                    scale=1.6,
                    notes={"period": period, "energy": -gm / (2 * a), "angular_momentum": r_p * v_p})
 
@@ -148,11 +149,11 @@ def stiff_chain(nodes: int = 8) -> Problem:
     positions = np.array([[0.0, -0.105 * i, 0.0] for i in range(nodes)])
     pairs = np.array([[i, i + 1] for i in range(nodes - 1)])
     t_end = 0.05
-    steps = (50, 100, 200, 400, 800, 1600, 3200)
+    steps = (50, 100, 200, 400, 800, 1600, 3200, 6400, 12800, 25600)
 
-    def build(integrator, dt):
+    def build(integrator, dt, copies=1):
         return System(positions, masses=m, springs=pairs, rest_lengths=0.1, stiffness=k, damping=c,
-                      gravity=(0.0, -g, 0.0), pinned=[0], integrator=integrator, dt=dt)
+                      gravity=(0.0, -g, 0.0), pinned=[0], integrator=integrator, dt=dt, copies=copies)
 
     reference = {}
 
@@ -169,3 +170,16 @@ def stiff_chain(nodes: int = 8) -> Problem:
 
 def all_problems() -> list[Problem]:
     return [free_flight(), drag_fall(), damped_oscillator(), kepler(), stiff_chain()]
+
+
+def mean_anomaly(position, velocity, gm: float = 1.0) -> float:
+    """Mean anomaly [rad] in [0, 2π) of the osculating ellipse of a state (position, velocity (3,)) about a
+    fixed mass G M = ``gm``, measured from its own periapsis (so a precessing orbit keeps its timing)."""
+    r, v = np.asarray(position, float), np.asarray(velocity, float)
+    distance = np.linalg.norm(r)
+    e_vector = ((v @ v - gm / distance) * r - (r @ v) * v) / gm
+    e = np.linalg.norm(e_vector)
+    cos_nu = np.clip(e_vector @ r / (e * distance), -1.0, 1.0)
+    nu = math.acos(cos_nu) if r @ v >= 0 else 2.0 * math.pi - math.acos(cos_nu)
+    anomaly = 2.0 * math.atan(math.sqrt((1.0 - e) / (1.0 + e)) * math.tan(nu / 2.0))
+    return (anomaly - e * math.sin(anomaly)) % (2.0 * math.pi)
