@@ -23,7 +23,7 @@ from engine.errors import EmberError
 from engine.outputs import exr
 from engine.outputs.atlas import DEFAULT_MAX_SIDE
 from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING
-from engine.report import write_report
+from engine.report import scene_study, write_report
 from engine.report.write import PRECISIONS as PRECISION_ORDER
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -87,7 +87,14 @@ def _add_report(commands) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="fewer repeats, shorter drift runs, gravitation up to 1e4 bodies (about two minutes)")
     parser.add_argument("--precision", choices=list(PRECISIONS),
-                        help="sweep in this precision only (default: f64, then f32)")
+                        help="sweep in this precision only (default: f64, then f32); with --preset, the "
+                             "ladder's precision (default f32)")
+    parser.add_argument("--preset", metavar="NAME",
+                        help="instead: error against time per frame for this scene's networks and gravitation, "
+                             "each integrator at a ladder of substeps, against a float64 reference")
+    parser.add_argument("--frames", type=int, default=24, help="with --preset: frames to run (default 24)")
+    parser.add_argument("--tolerance", default="1mm",
+                        help="with --preset: the error the recommendation keeps within (default 1mm)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
 
 
@@ -283,6 +290,15 @@ def _report(args) -> int:
 
     def start(precision: str) -> None:
         runtime.init("cpu", threads=args.threads, precision=precision)
+
+    if args.preset:
+        tolerance = scene_study.parse_tolerance(args.tolerance)
+        scene = load_scene(args.preset)
+        ladder = args.precision or "f32"
+        runs, reference = scene_study.study(scene, args.frames, start, log=lambda line: print(line, file=sys.stderr),
+                                            ladder_precision=ladder)
+        print(scene_study.write(scene, runs, reference, args.frames, tolerance, out, ladder))
+        return 0
 
     write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr), start=start,
                  precisions=precisions)
