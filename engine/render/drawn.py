@@ -29,6 +29,8 @@ from engine.sim.kinds import dispatch
 from engine.sim.pool import SlotState
 
 vec3 = ti.math.vec3
+#: The colours handed to NumPy stay float32 whatever the precision (engine.sim.precision).
+RGB32 = ti.types.vector(3, ti.f32)
 
 
 @ti.data_oriented
@@ -67,12 +69,12 @@ class DrawnLooks:
         if ti.static(kind.visible):
             a = self.appearance.life_fraction(i)
             light, alpha = self.appearance.light(i, kind, a)
-            color[i] = light
-            opacity[i] = alpha
+            color[i] = ti.cast(light, ti.f32)
+            opacity[i] = ti.cast(alpha, ti.f32)
             if ti.static(kind.is_dot):
-                radius[i] = self._size(i, kind)  # a dot has no drawn size; its own, for the record
+                radius[i] = ti.cast(self._size(i, kind), ti.f32)  # a dot has no drawn size; its own, for the record
             else:
-                radius[i] = self.appearance.radius(i, kind, a)
+                radius[i] = ti.cast(self.appearance.radius(i, kind, a), ti.f32)
         elif ti.static(isinstance(kind.look, Mesh)):
             paint = vec3(1.0)
             if ti.static(kind.look.uses_particle_color):
@@ -80,14 +82,14 @@ class DrawnLooks:
                     paint = vec3(kind.color)
                 elif ti.static(self.pool.has_color):
                     paint = self.pool.color[i]
-            color[i] = paint
+            color[i] = ti.cast(paint, ti.f32)
             opacity[i] = 1.0
-            radius[i] = self._size(i, kind)
+            radius[i] = ti.cast(self._size(i, kind), ti.f32)
         else:
-            radius[i] = self._size(i, kind)
+            radius[i] = ti.cast(self._size(i, kind), ti.f32)
 
     @ti.kernel
-    def _fill(self, color: ti.types.ndarray(dtype=vec3, ndim=1), opacity: ti.types.ndarray(ndim=1),
+    def _fill(self, color: ti.types.ndarray(dtype=RGB32, ndim=1), opacity: ti.types.ndarray(ndim=1),
               radius: ti.types.ndarray(ndim=1)):
         for i in range(self.pool.capacity):
             if self.pool.state[i] == SlotState.ALIVE:
