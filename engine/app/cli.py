@@ -23,10 +23,12 @@ from engine.errors import EmberError
 from engine.outputs import exr
 from engine.outputs.atlas import DEFAULT_MAX_SIDE
 from engine.render.atlas_layout import ALPHA_MODES, DEFAULT_PADDING
-from engine.report import write_report
+from engine.report import scene_study, write_report
+from engine.report.write import PRECISIONS as PRECISION_ORDER
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
 from engine.sim.pool import BOOKKEEPING_BYTES, CATALOG
+from engine.sim.precision import PRECISIONS
 
 #: Entry-point group of commands that other packages add (``ember bench``).
 COMMANDS_GROUP = "ember.commands"
@@ -84,6 +86,15 @@ def _add_report(commands) -> None:
     parser.add_argument("--out", default="renders/report", help="output folder (default renders/report)")
     parser.add_argument("--quick", action="store_true",
                         help="fewer repeats, shorter drift runs, gravitation up to 1e4 bodies (about two minutes)")
+    parser.add_argument("--precision", choices=list(PRECISIONS),
+                        help="sweep in this precision only (default: f64, then f32); with --preset, the "
+                             "ladder's precision (default f32)")
+    parser.add_argument("--preset", metavar="NAME",
+                        help="instead: error against time per frame for this scene's networks and gravitation, "
+                             "each integrator at a ladder of substeps, against a float64 reference")
+    parser.add_argument("--frames", type=int, default=24, help="with --preset: frames to run (default 24)")
+    parser.add_argument("--tolerance", default="1mm",
+                        help="with --preset: the error the recommendation keeps within (default 1mm)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
 
 
@@ -95,6 +106,8 @@ def _add_playback_options(parser, default_size: str) -> None:
     parser.add_argument("--fps", type=float, help="frames per second (default: the preset's)")
     parser.add_argument("--arch", default="auto", help=f"{', '.join(ARCHES)} (default auto)")
     parser.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    parser.add_argument("--precision", choices=list(PRECISIONS), default="f32",
+                        help="float type of the simulation: f32 (default) or f64")
     parser.add_argument("--substeps", default="auto",
                         help="substeps per frame, or auto (default): enough for the stiffest spring's stability bound")
     parser.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
@@ -273,8 +286,22 @@ def _report(args) -> int:
         raise EmberError("ember report draws its plots with matplotlib: pip install 'ember[report]'")
     out = Path(args.out)
     check_output_dir(out)
-    runtime.init("cpu", threads=args.threads)
-    write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr))
+    precisions = (args.precision,) if args.precision else PRECISION_ORDER
+
+    def start(precision: str) -> None:
+        runtime.init("cpu", threads=args.threads, precision=precision)
+
+    if args.preset:
+        tolerance = scene_study.parse_tolerance(args.tolerance)
+        scene = load_scene(args.preset)
+        ladder = args.precision or "f32"
+        runs, reference = scene_study.study(scene, args.frames, start, log=lambda line: print(line, file=sys.stderr),
+                                            ladder_precision=ladder)
+        print(scene_study.write(scene, runs, reference, args.frames, tolerance, out, ladder))
+        return 0
+
+    write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr), start=start,
+                 precisions=precisions)
     print(f"wrote {out / 'runs.csv'}, {out / 'summary.md'} and the work-precision plots")
     return 0
 

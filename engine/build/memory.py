@@ -13,8 +13,6 @@ and self-collision lists.
 
 from __future__ import annotations
 
-import taichi as ti
-
 from engine.errors import EmberError
 from engine.render.appearance import KindLook
 from engine.render.bloom import BloomStage
@@ -70,7 +68,7 @@ def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:
     custom: dict[str, Attribute] = {}
     for kind in scene.kinds:
         for name, dist in kind.attributes.items():
-            attribute = Attribute(dist.dim, ti.f32, "", f"custom, declared by {kind.name}")
+            attribute = Attribute(dist.dim, float, "", f"custom, declared by {kind.name}")
             if name in custom and custom[name].dim != attribute.dim:
                 raise EmberError(f"attribute {name!r} is declared with different sizes by two kinds")
             custom.setdefault(name, attribute)
@@ -136,8 +134,7 @@ def _network_scratch_bytes(topology: NetworkTopology, integrator: str | None) ->
     """The scratch the network solver of ``integrator`` declares for ``topology`` (the largest
     of any integrator's when it is ``None``)."""
     solvers = [INTEGRATORS[name].network_solver for name in ([integrator] if integrator else INTEGRATORS)]
-    return max(s.node_scratch_bytes * topology.node_count + s.spring_scratch_bytes * topology.spring_count
-               for s in solvers)
+    return max(s.scratch_bytes(topology.node_count, topology.spring_count) for s in solvers)
 
 
 def _image_bytes(scene: Scene, width: int, height: int) -> int:

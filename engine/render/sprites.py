@@ -38,7 +38,7 @@ def max_radius(height: int) -> float:
 
 
 @ti.func
-def disc_columns(cx: ti.f32, dy: ti.f32, reach: ti.f32, x0: ti.i32, x1: ti.i32, scale: ti.f32):
+def disc_columns(cx: float, dy: float, reach: float, x0: ti.i32, x1: ti.i32, scale: float):
     """The columns (first, last) of ``x0`` .. ``x1`` whose pixel centres, (px + ½) · ``scale`` [image px]
     on a row ``dy`` [image px] from a disc's centre ``cx``, may lie inside the disc of radius ``reach``
     [image px]; first > last where none does.
@@ -52,7 +52,7 @@ def disc_columns(cx: ti.f32, dy: ti.f32, reach: ti.f32, x0: ti.i32, x1: ti.i32, 
     if room >= 0.0:
         half = ti.sqrt(room)
         # Clamped before the conversion: a float past the i32 range converts to any value.
-        lo, hi = ti.f32(x0), ti.f32(x1)
+        lo, hi = float(x0), float(x1)
         first = ti.i32(ti.math.clamp(ti.floor((cx - half) / scale - 0.5), lo, hi + 1.0))
         last = ti.i32(ti.math.clamp(ti.ceil((cx + half) / scale - 0.5), lo - 1.0, hi))
     return first, last
@@ -88,7 +88,7 @@ class SpriteRenderer:
         return [f"render: {n}s (additive)" for n in names]
 
     @ti.func
-    def _visible(self, y: ti.i32, x: ti.i32, depth: ti.f32, soft: ti.template()) -> ti.f32:
+    def _visible(self, y: ti.i32, x: ti.i32, depth: float, soft: ti.template()) -> float:
         """Share of pixel (y, x) not hidden by nearer opaque geometry.
 
         With a soft distance ``soft`` [m] the sprite fades out linearly over
@@ -111,14 +111,14 @@ class SpriteRenderer:
         return seen
 
     @ti.func
-    def _add(self, y: ti.i32, x: ti.i32, depth: ti.f32, light: vec3, soft: ti.template()):
+    def _add(self, y: ti.i32, x: ti.i32, depth: float, light: vec3, soft: ti.template()):
         """Add light at a pixel, hidden where opaque geometry is nearer than ``depth``."""
         if ti.static(self.has_geometry):
             light *= self._visible(y, x, depth, soft)
         self.framebuffer.add(y, x, light)
 
     @ti.func
-    def _splat_sprite(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, radius: ti.f32, light: vec3,
+    def _splat_sprite(self, cx: float, cy: float, depth: float, radius: float, light: vec3,
                       kind: ti.template()):
         fb = self.framebuffer
         r = ti.max(radius, 1.0)
@@ -135,24 +135,24 @@ class SpriteRenderer:
             # pi r^2 / 3, so the sprite's total light does not flicker.
             total = 0.0
             for py in range(y0, y1 + 1):
-                col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, r, x0, x1, 1.0)
+                col0, col1 = disc_columns(cx, float(py) + 0.5 - cy, r, x0, x1, 1.0)
                 for px in range(col0, col1 + 1):
-                    dx, dy = ti.f32(px) + 0.5 - cx, ti.f32(py) + 0.5 - cy
+                    dx, dy = float(px) + 0.5 - cx, float(py) + 0.5 - cy
                     total += ti.max(1.0 - (dx * dx + dy * dy) * inv_r2, 0.0) ** 2
             if total > 0.0:
                 light *= (math.pi * r * r / 3.0) / total
         for py in range(y0, y1 + 1):
-            col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, r, x0, x1, 1.0)
+            col0, col1 = disc_columns(cx, float(py) + 0.5 - cy, r, x0, x1, 1.0)
             for px in range(col0, col1 + 1):
-                dx = ti.f32(px) + 0.5 - cx
-                dy = ti.f32(py) + 0.5 - cy
+                dx = float(px) + 0.5 - cx
+                dy = float(py) + 0.5 - cy
                 q = 1.0 - (dx * dx + dy * dy) * inv_r2
                 if q > 0.0:
                     self._add(py, px, depth, light * (q * q), kind.soft)
 
     @ti.func
-    def _splat_image(self, i: ti.i32, kind: ti.template(), a: ti.f32, cx: ti.f32, cy: ti.f32, depth: ti.f32,
-                     radius: ti.f32, light: vec3):
+    def _splat_image(self, i: ti.i32, kind: ti.template(), a: float, cx: float, cy: float, depth: float,
+                     radius: float, light: vec3):
         """A textured, rotated sprite: light times the image's premultiplied colour."""
         fb = self.framebuffer
         look = self.appearance
@@ -171,15 +171,15 @@ class SpriteRenderer:
         for py in range(y0, y1 + 1):
             col0, col1 = x0, x1
             if ti.static(kind.round):
-                col0, col1 = disc_columns(cx, ti.f32(py) + 0.5 - cy, reach, x0, x1, 1.0)
+                col0, col1 = disc_columns(cx, float(py) + 0.5 - cy, reach, x0, x1, 1.0)
             for px in range(col0, col1 + 1):
-                offset = vec2(ti.f32(px) + 0.5 - cx, cy - ti.f32(py) - 0.5) * inv_r
+                offset = vec2(float(px) + 0.5 - cx, cy - float(py) - 0.5) * inv_r
                 texel = look.coverage(kind, offset, c, s, first, second, w)
                 if texel.w > 0.0 or texel.xyz.max() > 0.0:
                     self._add(py, px, depth, light * texel.xyz, kind.soft)
 
     @ti.func
-    def _splat_streak(self, a: vec2, b: vec2, depth: ti.f32, half_width: ti.f32, light: vec3):
+    def _splat_streak(self, a: vec2, b: vec2, depth: float, half_width: float, light: vec3):
         """An anti-aliased line from ``a`` to ``b`` [px], ``half_width`` px either side."""
         fb = self.framebuffer
         w = ti.max(half_width, 0.5)
@@ -202,7 +202,7 @@ class SpriteRenderer:
                         self._add(py, px, depth, light * coverage, 0.0)
 
     @ti.func
-    def _splat_dot(self, cx: ti.f32, cy: ti.f32, depth: ti.f32, light: vec3):
+    def _splat_dot(self, cx: float, cy: float, depth: float, light: vec3):
         gx = cx - 0.5
         gy = cy - 0.5
         x0 = ti.i32(ti.floor(gx))
@@ -235,7 +235,7 @@ class SpriteRenderer:
                     dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
 
     @ti.func
-    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: ti.f32, cy: ti.f32, z: ti.f32):
+    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: float, cy: float, z: float):
         """Particle ``i``, of the additive look ``kind``, projected to (cx, cy) [px] at view depth ``z`` [m]."""
         p = self.pool
         look = self.appearance
