@@ -6,6 +6,8 @@ Nothing in ``engine`` calls ``ti.init`` at import; the CLI and the tests call
 
 from __future__ import annotations
 
+import os
+
 import taichi as ti
 from taichi._lib import core as _taichi_core
 
@@ -22,6 +24,13 @@ _GPU_PROBES = (
     ("vulkan", ti.vulkan, _taichi_core.with_vulkan),
     ("metal", ti.metal, _taichi_core.with_metal),
 )
+
+#: The offline kernel cache's size [bytes] past which Taichi evicts a quarter of it, least recently
+#: used first. Taichi's own 100 MB holds the kernels of a few scenes: the integrator report's
+#: fill more (it compiled some again each time: 160 s instead of 106 s for ``--quick``), and the
+#: test suite's about 300 MB.
+OFFLINE_CACHE_BYTES = 1 << 30
+_CACHE_CAP_VARIABLE = "TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"
 
 #: Every value ``--arch`` accepts.
 ARCHES = ("auto", "cpu", "gpu", "cuda", "vulkan", "metal")
@@ -73,6 +82,8 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
                "kernel_profiler": kernel_profiler}
     if threads is not None:
         options["cpu_max_num_threads"] = threads
+    if _CACHE_CAP_VARIABLE not in os.environ:  # a cap the user set is theirs
+        options["offline_cache_max_size_of_files"] = OFFLINE_CACHE_BYTES
     ti.init(arch=_choose_arch(arch), **options)
     taichi_frontend.lighten(full_positions=debug)
     return ti.lang.impl.current_cfg().arch.name
