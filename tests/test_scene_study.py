@@ -21,7 +21,7 @@ def small_rope() -> Scene:
                  networks=(cord,), capacity=cord.node_count, fps=24.0, substeps=4)
 
 
-def test_the_error_falls_with_the_substeps_and_the_recommendation_keeps_the_tolerance():
+def test_the_error_falls_with_the_substeps_and_the_recommendation_keeps_the_tolerance(tmp_path):
     scene = small_rope()
     runs, reference = scene_study.study(scene, 6, None, log=lambda line: None,
                                         integrators=("symplectic-euler", "velocity-verlet"))
@@ -42,6 +42,10 @@ def test_the_error_falls_with_the_substeps_and_the_recommendation_keeps_the_tole
     assert best.max_error <= tolerance
     assert best.ms_per_frame == min(r.ms_per_frame for r in runs if r.max_error <= tolerance)
     assert scene_study.recommend(runs, min(r.max_error for r in runs) / 10) is None  # none is within it
+    # The line ends with the render options that choose the recommendation; the files are beside it.
+    line = scene_study.write(scene, runs, reference, 6, tolerance, tmp_path, source="my_rope.py")
+    assert line.endswith(f"ember render my_rope.py --integrator {best.integrator} --substeps {best.substeps}")
+    assert all((tmp_path / f"small_rope.{suffix}").is_file() for suffix in ("csv", "md", "png"))
 
 
 def test_tolerances_read_as_lengths():

@@ -297,7 +297,7 @@ def _report(args) -> int:
         ladder = args.precision or "f32"
         runs, reference = scene_study.study(scene, args.frames, start, log=lambda line: print(line, file=sys.stderr),
                                             ladder_precision=ladder)
-        print(scene_study.write(scene, runs, reference, args.frames, tolerance, out, ladder))
+        print(scene_study.write(scene, runs, reference, args.frames, tolerance, out, ladder, source=args.preset))
         return 0
 
     write_report(out, quick=args.quick, log=lambda line: print(line, file=sys.stderr), start=start,

@@ -144,8 +144,10 @@ def parse_tolerance(text: str) -> float:
 
 
 def write(scene, runs: list[SceneRun], reference_substeps: int, frames: int, tolerance: float, out: Path,
-          ladder_precision: str = "f32") -> str:
-    """``NAME.csv``, ``NAME.png`` and ``NAME.md`` into ``out``; returns the recommendation's line."""
+          ladder_precision: str = "f32", source: str | None = None) -> str:
+    """``NAME.csv``, ``NAME.png`` and ``NAME.md`` into ``out``; returns the recommendation's line, which
+    ends with the ``ember render`` command that chooses it (``source``: the preset or file to render,
+    the scene's name if not given)."""
     out.mkdir(parents=True, exist_ok=True)
     rows = ["integrator,substeps,rms_error,max_error,ms_per_frame"]
     rows += [f"{r.integrator},{r.substeps},{r.rms_error:.6g},{r.max_error:.6g},{r.ms_per_frame:.6g}" for r in runs]
@@ -157,7 +159,8 @@ def write(scene, runs: list[SceneRun], reference_substeps: int, frames: int, tol
             if best is None else
             f"{scene.name}: {best.integrator} at {best.substeps} substeps a frame is the cheapest within "
             f"{tolerance * 1e3:g} mm in {ladder_precision} ({best.max_error * 1e3:.3g} mm largest, "
-            f"{best.ms_per_frame:.3g} ms a frame)")
+            f"{best.ms_per_frame:.3g} ms a frame): ember render {source or scene.name} --integrator "
+            f"{best.integrator} --substeps {best.substeps}" + (" --precision f64" if ladder_precision == "f64" else ""))
     table = ["| integrator | substeps | RMS error [m] | largest error [m] | ms / frame |", "|---|---|---|---|---|"]
     table += [f"| {r.integrator} | {r.substeps} | {r.rms_error:.3g} | {r.max_error:.3g} | {r.ms_per_frame:.3g} |"
               for r in runs]
