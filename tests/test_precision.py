@@ -166,3 +166,31 @@ def test_the_solvers_scratch_is_counted_in_the_precision(name):
         per_spring = sum(f.to_numpy().nbytes // 2 for f in owned if f.shape[:1] == (2,))
         assert per_node == solver.scratch_bytes(1, 0), integrator
         assert per_spring == solver.scratch_bytes(0, 1), integrator
+
+
+def still_scene():
+    """Sprites (one translucent), a ball and the floor, nothing moving: the same frame in either precision."""
+    glow = engine.ParticleKind("glow", color=(1.0, 0.6, 0.2), size=0.25, look=engine.Sprite(fade=0.0))
+    puff = engine.ParticleKind("puff", color=(0.6, 0.6, 0.65), size=0.6,
+                               look=engine.Sprite(shape="smoke", blend="over", fade=0.0))
+    return engine.Scene(
+        name="still", description="", kinds=(glow, puff), capacity=8, gravity=(0.0, 0.0, 0.0),
+        emitters=(engine.Emitter("glow", shape=engine.Point((-0.8, 1.0, 0.0)), bursts=(engine.Burst(0.0, 1),)),
+                  engine.Emitter("puff", shape=engine.Point((0.6, 0.8, 0.5)), bursts=(engine.Burst(0.0, 1),))),
+        props=(engine.Ball((0.0, 0.5, -0.5), 0.5),), floor=engine.Floor(),
+        camera=engine.Camera(position=(0.0, 1.5, 5.0), look_at=(0.0, 0.7, 0.0), fov=45.0))
+
+
+def test_a_frame_in_float64_is_the_float32_frame():
+    frames = {}
+    for name in ("f64", "f32"):
+        _start(name)
+        world = engine.build(still_scene(), 96, 54)
+        world.step()
+        frames[name] = world.render().astype(int)
+        del world
+    # Only rounding differs (the projection, the floor's pattern at a pixel's edge): a level or two at
+    # a few pixels. A frame missing the floor, the ball or a sprite differs by tens of levels.
+    difference = np.abs(frames["f64"] - frames["f32"])
+    assert difference.max() <= 8 and (difference > 2).mean() < 0.01, (difference.max(), (difference > 2).mean())
+    assert frames["f32"].std() > 10  # the frame holds more than the background

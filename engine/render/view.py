@@ -38,7 +38,11 @@ NEAR = 0.05
 #: The camera of one frame, every render kernel's one view argument: ``eye``
 #: [m], ``right``, ``up``, ``forward`` (unit, world space) and ``focal`` [px of
 #: the image per unit of tan(angle)].
-View = ti.types.argpack(eye=vec3, right=vec3, up=vec3, forward=vec3, focal=float)
+#: Its members are float32 in either precision: the type is made once, at import, and an argument
+#: pack declared with ``float`` kept the float32 layout while kernels built for float64 read it as
+#: float64, so every float64 frame drew nothing (tests/test_precision.py). A camera needs no more.
+_view_vec3 = ti.types.vector(3, ti.f32)
+View = ti.types.argpack(eye=_view_vec3, right=_view_vec3, up=_view_vec3, forward=_view_vec3, focal=ti.f32)
 
 
 def make_view(basis: dict, into=None) -> View:
