@@ -155,17 +155,16 @@ class System:
 
     def advance(self, steps: int) -> None:
         """Take ``steps`` steps of ``dt`` (small systems: one kernel launch)."""
-        if steps <= 0:
-            return
-        self.stage.run(self.time, self.dt, int(steps))
-        self.steps += int(steps)
-        self.time = self.steps * self.dt
+        self._advance(steps, self.stage.run)
 
     def advance_in_one_launch(self, steps: int) -> None:
         """As :meth:`advance`, always in one launch on one thread (for timing the method's work)."""
+        self._advance(steps, self.stage.run_in_one_launch)
+
+    def _advance(self, steps: int, run) -> None:
         if steps <= 0:
             return
-        self.stage.run_in_one_launch(self.time, self.dt, int(steps))
+        run(self.time, self.dt, int(steps))
         self.steps += int(steps)
         self.time = self.steps * self.dt
 
