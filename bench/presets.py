@@ -20,7 +20,9 @@ import taichi as ti
 import engine
 from engine.app.discovery import load_scene, preset_names
 from engine.app.frame_loop import render_sequence
+from engine.build.memory import plan_attributes, plan_custom_attributes, trail_count
 from engine.scene.params import apply_overrides
+from engine.sim.pool import ParticlePool
 
 #: The bench variant of the fireworks: four rockets a second into a 200k pool.
 FIREWORKS_50K = {"capacity": 200_000, "emitters.launcher.rate": 4.0}
@@ -59,25 +61,31 @@ def time_frames(world, frames: int, skip: int, profile: bool = False) -> dict:
     return result
 
 
+def planned_pool(scene) -> dict:
+    """A preset's pool as its build would allocate it (:mod:`engine.build.memory`'s plan), without building."""
+    attributes, custom = plan_attributes(scene), plan_custom_attributes(scene)
+    per_slot = ParticlePool.slot_bytes(attributes, trail_count(scene), custom)
+    return {"bytes_per_particle": per_slot, "capacity": scene.capacity,
+            "pool_mib": per_slot * scene.capacity / 2**20, "attributes": sorted(attributes)}
+
+
 def run_presets(width: int, height: int, frames: int, skip: int, timed=None) -> dict:
-    """Every preset: built (its pool's bytes), and timed over ``frames`` frames if its name is
-    in ``timed`` (``None``: all). Building compiles almost nothing; the first frame compiles."""
+    """Every preset: its pool's bytes, and timed over ``frames`` frames if its name is in
+    ``timed`` (``None``: all). A preset that is not timed is loaded and planned, not built."""
     out = {}
     for name in preset_names():
         try:
-            world = engine.build(load_scene(name), width, height)
-            entry = {"width": width, "height": height, "bytes_per_particle": world.pool.bytes_per_particle,
-                     "capacity": world.scene.capacity,
-                     "pool_mib": world.pool.bytes_per_particle * world.scene.capacity / 2**20,
-                     "attributes": sorted(world.pool.attributes)}
+            scene = load_scene(name)
+            entry = {"width": width, "height": height, **planned_pool(scene)}
             if timed is None or name in timed:
+                world = engine.build(scene, width, height)
                 entry.update(time_frames(world, frames, skip, profile=True))
+                del world
         except Exception as error:  # noqa: BLE001 - one broken preset is reported; the others still run
             lines = str(error).strip().splitlines() or [""]
             out[name] = {"width": width, "height": height, "error": f"{type(error).__name__}: {lines[-1]}"}
             continue
         out[name] = entry
-        del world
     return out
 
 

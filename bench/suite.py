@@ -231,7 +231,7 @@ def table(result: dict) -> str:
             lines.append(f"| {name} | {p['width']}x{p['height']} | error: {p['error']} | | | | | | | |")
             continue
         if "fps" not in p:
-            lines.append(f"| {name} | {p['width']}x{p['height']} | (built, not timed) | | | | "
+            lines.append(f"| {name} | {p['width']}x{p['height']} | (planned, not timed) | | | | "
                          f"{p['bytes_per_particle']} | {p['pool_mib']:.1f} | | |")
             continue
         c = compile_s.get(name)

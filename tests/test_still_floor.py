@@ -5,8 +5,8 @@ everything is drawn anew."""
 import numpy as np
 import pytest
 
-import engine
 from engine import Emitter, Floor, Mesh, ParticleKind, Plane, Point, Scene, Uniform
+from engine.app import resident
 from engine.app.discovery import load_scene
 from engine.render.camera import Camera
 from engine.render.framebuffer import SPAN
@@ -28,7 +28,13 @@ def tumbling_cubes() -> Scene:
                  floor=Floor(tile=1.0, extent=10.0))
 
 
-def frames(preset, monkeypatch, still: bool):
+def world_of(preset):
+    """A world of ``preset`` (seed 4) at its start, and whether it is new (has drawn nothing yet): the
+    resident world rewound where the last one built was the same (:mod:`engine.app.resident`)."""
+    return resident.world_for(tumbling_cubes() if preset == "cubes" else load_scene(preset), WIDTH, HEIGHT, seed=4)
+
+
+def frames(world, monkeypatch, still: bool):
     """Each frame's opaque image, a transparent one every fourth frame, and one frame seen from another
     camera in the middle; ``still`` False draws every frame as if the camera had moved."""
     with monkeypatch.context() as patch:
@@ -36,8 +42,6 @@ def frames(preset, monkeypatch, still: bool):
             draw = GeometryRenderer.draw
             patch.setattr(GeometryRenderer, "draw", lambda self, view, clock=NO_CLOCK, moved=True:
                           draw(self, view, clock, True))
-        scene = tumbling_cubes() if preset == "cubes" else load_scene(preset)
-        world = engine.build(scene, WIDTH, HEIGHT, seed=4)
         scene_camera = world.scene.camera
         aside = Camera(position=(2.0, 3.0, 7.0), look_at=(0.0, 1.0, 0.0), fov=45.0)
         images, cached = [], []
@@ -55,8 +59,11 @@ def frames(preset, monkeypatch, still: bool):
 # Every kind of primitive marks the row spans it rasterises into, and the shade passes over the others.
 @pytest.mark.parametrize("preset", ["rope", "cloth", "cubes", "smoke"])
 def test_frames_with_the_still_floor_are_the_frames_drawn_anew(preset, monkeypatch):
-    still, cached = frames(preset, monkeypatch, still=True)
-    anew, never = frames(preset, monkeypatch, still=False)
+    world, fresh = world_of(preset)
+    assert fresh  # the still frames start from a renderer that has drawn nothing
+    still, cached = frames(world, monkeypatch, still=True)
+    world, _ = world_of(preset)  # rewound: the same frames again, each drawn anew
+    anew, never = frames(world, monkeypatch, still=False)
     assert not any(never)
     # The first frame and the one from the other camera draw everything; the rest use the backdrop
     # (the transparent image after the other camera's moves the camera back and draws everything).
@@ -67,7 +74,7 @@ def test_frames_with_the_still_floor_are_the_frames_drawn_anew(preset, monkeypat
 
 
 def test_the_still_floor_shades_only_what_moves():
-    world = engine.build(load_scene("rope"), WIDTH, HEIGHT, seed=4)
+    world, _ = world_of("rope")
     for _ in range(3):
         world.step()
         world.render()

@@ -32,7 +32,7 @@ import numpy as np
 from PIL import Image
 
 from engine import checks, outputs
-from engine.app import atlas_job, runtime
+from engine.app import atlas_job, resident, runtime
 from engine.app.discovery import load_scene
 from engine.app.frame_loop import render_sequence
 from engine.app.interrupts import GracefulStop
@@ -42,7 +42,6 @@ from engine.app.runtime import ARCHES
 from engine.build import checkpoint
 from engine.build.preflight import check_memory, check_scene_memory
 from engine.build.prepare import prepared_scene
-from engine.build.world import build
 from engine.errors import EffectError, EmberError, raise_all
 from engine.outputs import exr, pipeline, usd_cache
 from engine.outputs.pipeline import require
@@ -465,7 +464,8 @@ def render(job: RenderJob, stop=None, recorders=(), announce: bool = True):
     options = {"integrator": job.integrator} if job.integrator else {}
     if job.cache is not None:
         options["attributes"] = usd_cache.NEEDED_ATTRIBUTES
-    world = build(job.scene, job.width, job.height, seed=job.seed, depth_layer="Z" in job.exr_layers, **options)
+    world, _built = resident.world_for(job.scene, job.width, job.height, seed=job.seed,
+                                       depth_layer="Z" in job.exr_layers, **options)
     out = job.out
     sequence = outputs.FORMATS[job.format].suffix is None
     what = f"into {out}/" if sequence else f"into {out}"

@@ -32,6 +32,9 @@ _GPU_PROBES = (
 OFFLINE_CACHE_BYTES = 1 << 30
 _CACHE_CAP_VARIABLE = "TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"
 
+#: The program :func:`init` started last and its settings: asked again for the same, it keeps it.
+_running: dict = {}
+
 #: Every value ``--arch`` accepts.
 ARCHES = ("auto", "cpu", "gpu", "cuda", "vulkan", "metal")
 
@@ -66,8 +69,12 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
             launch (``ember render --profile=kernels``; it slows launches).
         precision: ``"f32"`` (default) or ``"f64"``: the float type of every
             simulation field and kernel (Taichi's ``default_fp``; see
-            :mod:`engine.sim.precision`). Calling :func:`init` again with the
-            other one starts a new Taichi program: build worlds after it.
+            :mod:`engine.sim.precision`).
+
+    Called again with the same settings, it keeps the running Taichi
+    program, and the worlds built on it (:mod:`engine.app.resident`); with
+    other settings, or with the kernel profiler (whose counts start at zero),
+    it starts a new program: build worlds after it.
 
     Returns:
         The name of the backend actually running (``"x64"``, ``"cuda"``, ...).
@@ -84,6 +91,13 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
         options["cpu_max_num_threads"] = threads
     if _CACHE_CAP_VARIABLE not in os.environ:  # a cap the user set is theirs
         options["offline_cache_max_size_of_files"] = OFFLINE_CACHE_BYTES
-    ti.init(arch=_choose_arch(arch), **options)
+    chosen = _choose_arch(arch)
+    settings = (chosen, tuple(sorted(options.items())))
+    program = ti.lang.impl.get_runtime().prog
+    if program is not None and not kernel_profiler and _running.get("program") is program \
+            and _running.get("settings") == settings:
+        return ti.lang.impl.current_cfg().arch.name  # the running program, and the worlds built on it
+    ti.init(arch=chosen, **options)
     taichi_frontend.lighten(full_positions=debug)
+    _running.update(program=ti.lang.impl.get_runtime().prog, settings=settings)
     return ti.lang.impl.current_cfg().arch.name

@@ -31,11 +31,10 @@ from pathlib import Path
 import taichi as ti
 
 from engine import outputs
-from engine.app import cluster, render_job, runtime
+from engine.app import cluster, render_job, resident, runtime
 from engine.app.frame_loop import Progress, render_sequence
 from engine.app.interrupts import GracefulStop
 from engine.build import checkpoint
-from engine.build.world import build
 from engine.errors import EmberError, raise_all
 from engine.outputs.encoded import EncodedFrames
 from engine.outputs.png import existing_frames, frame_path, remove_frames, remove_partial_files, write_bytes_atomically
@@ -197,24 +196,12 @@ def plan_chunks(missing: list[int], chunk: int) -> list[tuple[int, int]]:
     return chunks
 
 
-#: In a worker process: the world its last chunk rendered, by what it was built from, kept for its next chunk
-#: of the same render (restoring a checkpoint into it costs milliseconds; building and compiling, seconds).
-_resident: dict = {}
-
-
 def _world_for(scene, settings: dict, threads: int, arch: str):
-    """A world built from ``scene`` and ``settings`` in this process: the resident one when it fits."""
-    key = (scene_digest(scene), settings["width"], settings["height"], settings["seed"], settings["integrator"],
-           settings.get("precision", "f32"), threads, arch)
-    program = ti.lang.impl.get_runtime().prog
-    if _resident.get("key") == key and _resident.get("program") is program and program is not None:
-        return _resident["world"]
-    _resident.clear()
+    """A world built from ``scene`` and ``settings`` in this process (the resident one when it fits:
+    a worker builds for its first chunk of a render only), and whether it was built for this call."""
     runtime.init(arch, threads=threads, precision=settings.get("precision", "f32"))
     options = {"integrator": settings["integrator"]} if settings["integrator"] else {}
-    world = build(scene, settings["width"], settings["height"], seed=settings["seed"], **options)
-    _resident.update(key=key, program=ti.lang.impl.get_runtime().prog, world=world)
-    return world
+    return resident.world_for(scene, settings["width"], settings["height"], seed=settings["seed"], **options)
 
 
 def render_chunk(scene, settings: dict, state: bytes, frames: int, threads: int, arch: str) -> dict:
@@ -228,8 +215,7 @@ def render_chunk(scene, settings: dict, state: bytes, frames: int, threads: int,
     and the build when ``built``, the restore, the first frame with its compiling).
     """
     clock = cluster.TaskClock()
-    resident = _resident.get("world")
-    world = _world_for(scene, settings, threads, arch)
+    world, built = _world_for(scene, settings, threads, arch)
     checkpoint.restore_bytes(world, state, "of the chunk")
     first = world.frame
     encoded = EncodedFrames()
@@ -237,7 +223,7 @@ def render_chunk(scene, settings: dict, state: bytes, frames: int, threads: int,
                               transparent=settings["transparent"], recorders=cluster.FaultPoint.from_environment())
     startup = time.perf_counter() - clock.wall - (summary.wall_seconds - summary.first_frame_seconds)
     return clock.costs(first=first, frames=encoded.frames, render_ms=summary.render_ms.median(),
-                       startup_seconds=startup, built=world is not resident)
+                       startup_seconds=startup, built=built)
 
 
 @dataclass
@@ -273,7 +259,7 @@ def execute(job: SplitJob) -> int:
     chunks = plan_chunks(missing, job.chunk)
     backend = runtime.init(r.arch, threads=job.threads, precision=r.precision)
     options = {"integrator": r.integrator} if r.integrator else {}
-    world = build(r.scene, r.width, r.height, seed=r.seed, **options)
+    world, _built = resident.world_for(r.scene, r.width, r.height, seed=r.seed, **options)
     verb = f"resuming {r.scene.name}: {len(missing)} of" if job.resume else f"rendering {r.scene.name}:"
     print(f"{verb} {r.frames} frames at {r.width}x{r.height} on {backend} into {out}/, {len(chunks)} chunks of "
           f"up to {job.chunk} frames on workers")

@@ -163,6 +163,14 @@ class FieldArena:
         self.pending.clear()
 
     def release_with(self, owner) -> None:
-        """Destroy the tree once ``owner`` is garbage-collected."""
+        """Destroy the tree once ``owner`` is garbage-collected, if the Taichi program it was built in
+        still runs (``ti.reset`` or ``ti.init`` free a program's trees with it, and a tree of a
+        program gone must not be destroyed in the next, which numbers its trees afresh)."""
         if self.tree is not None:
-            weakref.finalize(owner, self.tree.destroy)
+            weakref.finalize(owner, _destroy_in, self.tree, ti.lang.impl.get_runtime().prog)
+
+
+def _destroy_in(tree, program) -> None:
+    """Destroy ``tree`` if ``program``, the program it was built in, is the running one."""
+    if program is not None and ti.lang.impl.get_runtime().prog is program:
+        tree.destroy()
