@@ -111,17 +111,31 @@ def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     return f"; did you mean {match[0]!r}?" if match else ""
 
 
-def suggest_keywords(cls):
+def suggest_keywords(cls=None, *, elsewhere=()):
     """Class decorator for a spec dataclass: an unknown keyword argument raises
-    :class:`UnknownParameter` naming the nearest field, not a bare ``TypeError``."""
+    :class:`UnknownParameter` naming the nearest field, not a bare ``TypeError``.
+
+    ``elsewhere``: ``(field, classes)`` pairs, the specs that go into one of this class's fields; a
+    keyword that is none of this class's but is one of theirs is pointed there instead
+    (``@suggest_keywords(elsewhere=(("look", LOOKS),))``: ``look=Sprite(intensity=...)``).
+    """
+    if cls is None:
+        return functools.partial(suggest_keywords, elsewhere=elsewhere)
     init = cls.__init__
     names = [f.name for f in dataclasses.fields(cls) if f.init]
+
+    def home(key: str) -> str:
+        for field, classes in elsewhere:
+            for other in classes:
+                if key in {f.name for f in dataclasses.fields(other) if f.init}:
+                    return f"; it belongs to the {field}: {field}={other.__name__}({key}=...)"
+        return did_you_mean(key, names)
 
     @functools.wraps(init)
     def checked_init(self, *args, **kwargs):
         for key in kwargs:
             if key not in names:
-                raise UnknownParameter(f"{cls.__name__} has no parameter {key!r}{did_you_mean(key, names)}")
+                raise UnknownParameter(f"{cls.__name__} has no parameter {key!r}{home(key)}")
         init(self, *args, **kwargs)
 
     cls.__init__ = checked_init

@@ -54,7 +54,10 @@ def read_only_dir(tmp_path):
 
 
 BAD_INPUTS = [
-    (["render", "nonesuch"], "unknown preset 'nonesuch'"),
+    (["render", "nonesuch"], "unknown preset 'nonesuch'; known presets: "),
+    (["render", "firework"], "unknown preset 'firework'; did you mean 'fireworks'? known presets: "),
+    (["render", "fireworks", "--set", "emitters.launcher.rate=fast"],
+     "--set emitters.launcher.rate=fast: takes a number (now "),
     (["render", "fireworks", "--frames", "0"], "frames must be at least 1"),
     (["render", "fireworks", "--frames", "-3"], "frames must be at least 1"),
     (["render", "fireworks", "--frames", "many"], "invalid int value"),

@@ -127,7 +127,14 @@ def test_the_default_render_goes_into_an_empty_folder(tmp_path, monkeypatch):
                                                                                      "frame_0001.png"]
     again = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu")
     assert again.returncode == 2
+    # No checkpoint was kept, so --resume is not offered: it could not help.
     assert again.stderr == ("error: output folder renders/fountain/ already holds 2 frames from an earlier render; "
-                            "pass --overwrite to replace them, --resume to continue from its checkpoint, or choose "
-                            "another --out\n")
+                            "pass --overwrite to replace them or choose another --out\n")
     assert os.listdir(tmp_path) == ["renders"]
+    ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--quiet", "--overwrite",
+          "--checkpoint-every", "1")
+    kept = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu")
+    assert kept.returncode == 2
+    assert kept.stderr == ("error: output folder renders/fountain/ already holds 2 frames and a checkpoint from an "
+                           "earlier render; pass --overwrite to replace them, --resume to continue from its "
+                           "checkpoint, or choose another --out\n")

@@ -231,5 +231,8 @@ def test_a_rope_sheds_sparks_into_the_same_pool():
     sparks = stats["spawned"] - cord.node_count
     # The first frame places the nodes; after 59 more each has age 59/30 s.
     assert sparks == 11 * math.floor(25.0 * 59 / 30), "every node emitted floor(rate x age) sparks"
-    assert stats["alive"] == cord.node_count + sparks - stats["died"]
+    # Slots: every one handed out and not yet released is held, the dying ones included ...
+    assert world.pool.alive_count() == cord.node_count + sparks - stats["died"]
+    # ... while the live count leaves out those that died in the last frame's motion.
+    assert stats["alive"] == int(world.pool.live_mask().sum()) < world.pool.alive_count()
     assert (world.pool.state.to_numpy()[: cord.node_count] == 1).all(), "the nodes are all alive"

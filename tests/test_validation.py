@@ -125,6 +125,10 @@ API_BAD_INPUTS = [
     (lambda: ParticleKind("p", collides="yes"), "p.collides must be true or false"),
     (lambda: ParticleKind("p", lifspan=1.0), "ParticleKind has no parameter 'lifspan'; did you mean 'lifespan'?"),
     (lambda: Emitter("p", rat=10.0), "did you mean 'rate'?"),
+    (lambda: ParticleKind("spray", color=(0.7, 0.8)), "spray.color must be three numbers, got 2"),
+    (lambda: ParticleKind("spray", size=(1.0, 2.0)), "spray.size must be a number, got (1.0, 2.0)"),
+    (lambda: ParticleKind("p", intensity=2.0),
+     "ParticleKind has no parameter 'intensity'; it belongs to the look: look=Sprite(intensity=...)"),
     (lambda: Emitter("p", rate=-1.0), "emitter.rate must be >= 0"),
     (lambda: Emitter("p", rate=math.inf), "emitter.rate must be finite"),
     (lambda: Emitter("p", bursts=(Burst(0.0, -1),)), "burst.count must be >= 0"),
@@ -143,6 +147,11 @@ API_BAD_INPUTS = [
     (lambda: engine.build("fireworks", 64, 36), "build needs a Scene, got str"),
     (lambda: engine.build(scene(capacity=2**31 - 1), 64, 36), "GiB of host memory is available"),
     (lambda: apply_overrides(scene(), {"capcity": 5}), "did you mean 'capacity'?"),
+    # An emitter is named as --set names it (emitters.NAME, or its index without a name), with the nearest kind.
+    (lambda: scene(emitters=(Emitter("pp", rate=1.0, name="lip"),)),
+     "emitters.lip refers to unknown particle kind 'pp'; did you mean 'p'? known: p"),
+    (lambda: scene(emitters=(Emitter("p", rate=1.0), Emitter("mist", rate=1.0))),
+     "emitters.1 refers to unknown particle kind 'mist'; known: p"),
     (lambda: apply_overrides(scene(), {"emitters.0.rate": "nan"}), "emitter.rate must be finite"),
     (lambda: apply_overrides(scene(), {"kinds.p.mass": -1.0}), "p.mass must be > 0"),
 ]

@@ -31,6 +31,7 @@ from pathlib import Path
 from types import ModuleType
 
 import effects
+from engine.checks import did_you_mean
 from engine.errors import EffectError, EmberError
 from engine.scene.spec import Scene
 
@@ -147,7 +148,8 @@ def load_module(name_or_path: str) -> ModuleType:
     names = preset_names()
     if name_or_path not in names:
         hint = "" if search_dirs() else f" (your own effect folders go in {PATH_VARIABLE} or --effects DIR)"
-        raise EmberError(f"unknown preset {name_or_path!r}; known presets: {', '.join(names)}{hint}")
+        nearest = did_you_mean(name_or_path, names) or ";"
+        raise EmberError(f"unknown preset {name_or_path!r}{nearest} known presets: {', '.join(names)}{hint}")
     return importlib.import_module(f"effects.{name_or_path}")
 
 

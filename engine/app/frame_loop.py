@@ -48,7 +48,7 @@ class RenderSummary:
             f"per frame     simulate {self.simulate_ms.median():.2f} ms, render {self.render_ms.median():.2f} ms "
             "(medians)",
             f"particles     peak {s.get('peak_alive', 0)} live, {s.get('spawned', 0)} spawned, "
-            f"{s.get('dropped', 0)} dropped spawns, {s.get('nonfinite', 0)} non-finite",
+            f"{s.get('dropped', 0)} dropped spawns",
             self.health.line(s.get("nonfinite", 0)),
         ]
         if self.first:

@@ -139,8 +139,9 @@ def _folder_problems(out: Path, overwrite: bool, resume: bool) -> list[str]:
         held = f"{len(frames)} frame{'s' if len(frames) != 1 else ''}" if frames else "a checkpoint"
         if frames and saved.exists():
             held += " and a checkpoint"
+        resume = ", --resume to continue from its checkpoint," if saved.exists() else ""
         return [f"output folder {out}/ already holds {held} from an earlier render; pass --overwrite to replace "
-                "them, --resume to continue from its checkpoint, or choose another --out"]
+                f"them{resume} or choose another --out"]
     return []
 
 

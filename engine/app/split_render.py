@@ -316,8 +316,7 @@ def execute(job: SplitJob) -> int:
              f"{_median(tally.render_ms):.2f} ms (median of the chunks' medians)",
              _startup_line(manifest["chunks"]),
              f"particles     peak {stats['peak_alive']} live, {stats['spawned']} spawned, "
-             f"{stats['dropped']} dropped spawns, {stats['nonfinite']} non-finite"
-             + ("" if not stopped else " (simulated so far)"),
+             f"{stats['dropped']} dropped spawns" + ("" if not stopped else " (simulated so far)"),
              health.line(stats["nonfinite"]),
              *costs.lines(wall, where, time.process_time() - driver_cpu)]
     if stopped:

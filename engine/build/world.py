@@ -323,10 +323,14 @@ class World:
         return placed
 
     def stats(self) -> dict[str, int]:
-        """Live particles now and running totals."""
+        """Live particles now and running totals.
+
+        ``alive`` counts the particles living now; a slot whose particle died in this frame's motion
+        is held until the next frame's lifecycle frees it (``pool.alive_count()`` still counts it).
+        """
         counters = self.pool.counters.to_numpy()
         return {
-            "alive": self.pool.alive_count(),
+            "alive": int(self.pool.live_mask().sum()),
             "peak_alive": self.peak_alive,
             "spawned": int(counters[Counter.SPAWNED]),
             "died": int(counters[Counter.DIED]),

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import numbers
 import re
 import sys
 from dataclasses import dataclass
@@ -278,7 +279,13 @@ def value_at(scene: Scene, key: str):
 def _coerce(raw, current):
     """Text becomes a value, except where the parameter itself is text."""
     if isinstance(raw, str) and not isinstance(current, str):
-        return parse_value(raw)
+        try:
+            return parse_value(raw)
+        except EmberError:
+            # A bare word for a number: the advice to quote text cannot help here.
+            if raw.strip().isidentifier() and isinstance(current, numbers.Real) and not isinstance(current, bool):
+                raise EmberError(f"takes a number (now {format_value(current)}), got {short_text(raw)}") from None
+            raise
     return _from_config(raw)
 
 

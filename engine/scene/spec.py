@@ -20,7 +20,7 @@ from engine import checks
 from engine.errors import EmberError
 from engine.render.bloom import Bloom
 from engine.render.camera import CAMERAS, Camera
-from engine.render.looks import NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
+from engine.render.looks import LOOKS, NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
 from engine.sim.collide import COLLIDERS, KillBox
 from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from engine.sim.emit.orbit import OrbitingDisk
@@ -146,7 +146,7 @@ class Emitter:
         return int(self.rate > 0) + len(self.bursts)
 
 
-@checks.suggest_keywords
+@checks.suggest_keywords(elsewhere=(("look", LOOKS),))
 @dataclass(frozen=True)
 class ParticleKind:
     """One kind of particle: its creation rule, physics and look.
@@ -320,8 +320,8 @@ class Scene:
             raise EmberError(f"scene {self.name!r} has no particle kinds")
         if len(set(names)) != len(names):
             raise EmberError(f"scene {self.name!r} names a particle kind twice")
-        for emitter in self.emitters:
-            self._check_kind("emitter", emitter.kind)
+        for index, emitter in enumerate(self.emitters):
+            self._check_kind(f"emitters.{emitter.name or index}", emitter.kind)  # as --set names it
         for kind in self.kinds:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
@@ -378,7 +378,8 @@ class Scene:
     def _check_kind(self, owner: str, name: str) -> None:
         known = [k.name for k in self.kinds]
         if name not in known:
-            raise EmberError(f"{owner} refers to unknown particle kind {name!r}; known: {', '.join(known)}")
+            nearest = checks.did_you_mean(name, known) or ";"
+            raise EmberError(f"{owner} refers to unknown particle kind {name!r}{nearest} known: {', '.join(known)}")
 
     def kind_index(self, name: str) -> int:
         """Position of the kind called ``name`` in :attr:`kinds`."""

@@ -423,9 +423,10 @@ DISTRIBUTIONS = SCALAR_DISTRIBUTIONS + (Directional,)
 
 
 def as_distribution(name: str, value, dim: int):
-    """Accept a bare number or 3-tuple as a :class:`Constant`; check the shape."""
+    """Accept a bare number (``dim`` 1) or 3-tuple (``dim`` 3) as a :class:`Constant`, checked under
+    ``name`` (``spray.color must be three numbers, got 2``); check a distribution's shape."""
     if not isinstance(value, DISTRIBUTIONS):
-        value = Constant(value)
+        value = Constant(checks.finite(name, value) if dim == 1 else checks.vec3(name, value))
     _check_dim(name, value, dim)
     return value
 
