@@ -113,8 +113,21 @@ def _add_playback_options(parser, default_size: str) -> None:
     parser.add_argument("--integrator", choices=list(INTEGRATORS), metavar="NAME",
                         help=f"time integrator: {', '.join(INTEGRATORS)} (default: the preset's, "
                              f"{DEFAULT_INTEGRATOR})")
+    parser.add_argument("--preroll", action=_SetParameter, parameter="preroll", metavar="SECONDS",
+                        help="simulate this long before the first frame, unseen (the same as --set preroll=SECONDS)")
     _add_override_options(parser)
     _add_effects_option(parser)
+
+
+class _SetParameter(argparse.Action):
+    """An option that is a ``--set PARAMETER=VALUE`` under its own name (``--preroll 2``)."""
+
+    def __init__(self, option_strings, dest, parameter: str, **kwargs):
+        super().__init__(option_strings, "set", **kwargs)
+        self.parameter = parameter
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        namespace.set = [*(namespace.set or []), f"{self.parameter}={value}"]
 
 
 def _add_render(commands) -> None:

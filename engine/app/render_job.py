@@ -487,8 +487,9 @@ def render(job: RenderJob, stop=None, recorders=(), announce: bool = True):
         elif job.atlas is not None and job.overwrite:
             atlas_job.remove_progress(out)
         kind = "" if sequence else f" as {job.format}"
+        preroll = f", after a {job.scene.preroll:g} s pre-roll" if world.preroll_frames else ""
         say(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
-            f"{what}{kind}")
+            f"{what}{kind}{preroll}")
     cache_recorders, recorded = _recorders(job, world, sequence)
     main = None
     if job.atlas is not None:

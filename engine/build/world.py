@@ -68,8 +68,10 @@ class World:
         self.width, self.height = width, height
         self.depth_layer = depth_layer
         self.frame_dt = 1.0 / scene.fps
-        self.time = 0.0
-        self.frame = 0
+        #: Frames simulated before the first, unseen (``Scene.preroll``).
+        self.preroll_frames = round(scene.preroll * scene.fps)
+        self.time = 0.0  # the simulation's [s], pre-roll included
+        self.frame = 0  # frames stepped since the first (the pre-roll's not counted)
         # The View of the camera last drawn from, refilled only when the camera moves.
         self._view, self._view_camera = None, None
         self.integrator = INTEGRATORS[integrator]()
@@ -253,11 +255,29 @@ class World:
                 fields.update({f"{prefix}.{name}": field for name, field in stage.state_fields().items()})
         return fields
 
+    @property
+    def clip_time(self) -> float:
+        """The shot's time [s]: ``frame / fps``, from the first frame, pre-roll left out (the camera's time)."""
+        return self.frame * self.frame_dt
+
     def step(self) -> None:
-        """Advance one frame: create and destroy, then move through the substeps."""
-        next_time = (self.frame + 1) * self.frame_dt
+        """Advance one frame: create and destroy, then move through the substeps.
+
+        The first step from the start also simulates the scene's pre-roll,
+        ``preroll_frames`` frames that are not counted in :attr:`frame`; the
+        simulation's :attr:`time` runs on through them.
+        """
+        if self.frame == 0 and self.time == 0.0:  # at the start: the pre-roll first
+            for tick in range(self.preroll_frames):
+                self._advance(tick)
+        self._advance(self.frame + self.preroll_frames)
+        self.frame += 1
+
+    def _advance(self, tick: int) -> None:
+        """Simulate the ``tick``-th frame since the start, pre-roll included, into ``(tick + 1) / fps`` s."""
+        next_time = (tick + 1) * self.frame_dt
         clock = self.clock
-        self.particles.advance(self.frame, self.time, next_time, clock)  # the stages "lifecycle" and "motion"
+        self.particles.advance(tick, self.time, next_time, clock)  # the stages "lifecycle" and "motion"
         if self.gravitation is not None:
             with clock.stage("gravitation"):
                 self.gravitation.advance(self.time)
@@ -265,7 +285,6 @@ class World:
             with clock.stage("networks"):
                 self.network_stage.advance(self.time)
         self.time = next_time
-        self.frame += 1
 
     def render(self, camera=None, transparent: bool = False) -> np.ndarray:
         """The current frame as (height, width, 3) uint8 sRGB.
@@ -301,14 +320,14 @@ class World:
                                         transparent, rgba, glow_layer, self.clock)
         if glow and glow_layer is None:
             glow_layer = np.zeros((self.height, self.width, 3), np.float32)  # a scene without bloom glows nowhere
-        return LinearFrame(rgba=rgba, transparent=transparent, glow=glow_layer, depth=depth, time=self.time,
+        return LinearFrame(rgba=rgba, transparent=transparent, glow=glow_layer, depth=depth, time=self.clip_time,
                            camera=placed, scene=self.scene.name, width=self.width, height=self.height)
 
     def _draw(self, camera=None):
         """Draw every pass of the current frame into the framebuffer; the camera placed at this time."""
         clock = self.clock
         with clock.stage("camera"):
-            placed = camera_at(camera or self.scene.camera, self.time)
+            placed = camera_at(camera or self.scene.camera, self.clip_time)
             moved = placed != self._view_camera
             if moved:  # refilling the View costs about 0.3 ms: only when the camera moves
                 self._view, self._view_camera = placed.view(self.width, self.height, into=self._view), placed

@@ -263,7 +263,7 @@ class UsdCache:
                 curve = np.ascontiguousarray(nodes[self._curve_nodes[id(network)]])
                 prim.GetPointsAttr().Set(vt.Vec3fArray.FromNumpy(curve), time)
         if not isinstance(world.scene.camera, Camera):
-            self._set_camera(camera_at(world.scene.camera, world.time), world.width, world.height, time)
+            self._set_camera(camera_at(world.scene.camera, world.clip_time), world.width, world.height, time)
         self.frames = index + 1
 
     def checkpoint(self, frames: int) -> None:

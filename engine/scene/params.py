@@ -60,7 +60,7 @@ NAME_FIELDS = ("name", "description")
 
 #: Units of parameters, by ``Class.field`` or, failing that, by field name.
 UNITS: dict[str, str] = {
-    "capacity": "particles", "fps": "frames/s", "substeps": "per frame", "duration": "s",
+    "capacity": "particles", "fps": "frames/s", "substeps": "per frame", "duration": "s", "preroll": "s",
     "gravity": "m/s²", "acceleration": "m/s²", "exposure": "× light", "seed": "",
     "background": "linear RGB", "background_top": "linear RGB",
     "density": "kg/m³", "wind": "m/s", "gust": "× wind", "gust_period": "s", "gust_length": "m",

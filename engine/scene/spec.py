@@ -38,6 +38,9 @@ MAX_COUNT = 2**31 - 1
 MAX_RATE = 1.0e7
 #: Shortest integration step [s] that float32 time still resolves over a long render.
 MIN_DT = 1.0e-7
+#: Longest pre-roll [s]: every second of it is simulated before the first frame, and float32 time
+#: keeps its resolution (an ulp of 600 s is 61 µs, a sixteenth of a 1 kHz substep).
+MAX_PREROLL = 600.0
 
 
 def _name(owner: str, value: str) -> str:
@@ -251,6 +254,9 @@ class Scene:
             1 / (fps · substeps) [s].
         duration: default length [s]; ``ember render`` renders
             ``round(duration · fps)`` frames unless told otherwise.
+        preroll: simulated before the first frame and not rendered [s]
+            (``round(preroll · fps)`` frames), so the shot opens on an effect
+            already under way; the camera's time starts at the first frame.
         forces: force fields acting on every particle and node (:class:`Attractor`,
             :class:`Vortex`, :class:`CurlNoise`, ...).
         gravitation: mutual attraction of the particles of some kinds
@@ -284,6 +290,7 @@ class Scene:
     fps: float = 30.0
     substeps: int = 4
     duration: float = 5.0
+    preroll: float = 0.0
     camera: Camera = field(default_factory=Camera)
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     background_top: tuple[float, float, float] | None = None
@@ -302,6 +309,8 @@ class Scene:
         if self.dt < MIN_DT:
             raise EmberError(f"dt = 1 / (fps · substeps) must be at least {MIN_DT:g} s, got {self.dt:.3g} s")
         checks.positive("duration", self.duration)
+        if checks.non_negative("preroll", self.preroll) > MAX_PREROLL:
+            raise EmberError(f"preroll must be at most {MAX_PREROLL:g} s, got {self.preroll:g} s")
         checks.positive("exposure", self.exposure)
         checks.count("seed", self.seed, maximum=checks.MAX_SEED)
         if not isinstance(self.gravity, Gravity):
