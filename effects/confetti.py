@@ -8,6 +8,7 @@ from engine import (
     Burst,
     Camera,
     Checker,
+    Choice,
     Directional,
     Disk,
     Drag,
@@ -26,12 +27,8 @@ from engine import (
     Uniform,
 )
 
-#: Linear RGB of the paper colours. Each is a flying kind and a landed kind (a child draws its own
-#: colour, so a piece keeps its colour on landing only through its kind); five keep the compile short.
-PALETTE = {
-    "red": (0.85, 0.05, 0.08), "gold": (1.0, 0.62, 0.04), "blue": (0.08, 0.25, 0.95),
-    "green": (0.08, 0.7, 0.25), "pink": (0.95, 0.28, 0.6),
-}
+#: Linear RGB of the paper colours: red, gold, blue, green, pink.
+PALETTE = ((0.85, 0.05, 0.08), (1.0, 0.62, 0.04), (0.08, 0.25, 0.95), (0.08, 0.7, 0.25), (0.95, 0.28, 0.6))
 #: A piece is a 7 cm x 4.2 cm card of 80 g/m² paper: half edge [m], aspect, mass [kg].
 HALF_EDGE, ASPECT = 0.035, 0.6
 AREA = 4.0 * HALF_EDGE**2 * ASPECT
@@ -39,21 +36,22 @@ PIECE_MASS = 0.08 * AREA
 #: A square plate face-on to the flow has c_d ≈ 1.17 (Hoerner, "Fluid-Dynamic Drag", 1965); tumbling,
 #: a piece shows about half its face on average. Terminal speed sqrt(2 m g / (ρ c_d A/2)) ≈ 1.5 m/s.
 PIECE_DRAG = Drag(coefficient=1.2, area=0.5 * AREA)
-PIECES_PER_BUNDLE = 6  # of each colour
+PIECES_PER_BUNDLE = 30
 #: The drawn floor is at 0; pieces rest on a collider 4 mm above it (paper on paper, no depth fight).
 REST_HEIGHT = 0.004
 PIECE = Mesh("quad", scale=(1.0, 1.0, ASPECT))
 
 
-def _colour(name: str, rgb) -> tuple[ParticleKind, ParticleKind]:
+def _pieces() -> tuple[ParticleKind, ParticleKind]:
+    """A piece in flight, and the same piece at rest, in its own colour: it lands as a child that takes it."""
     flying = ParticleKind(
-        name, mass=PIECE_MASS, color=rgb, size=HALF_EDGE, drag=PIECE_DRAG, look=PIECE,
+        "piece", mass=PIECE_MASS, color=Choice(PALETTE), size=HALF_EDGE, drag=PIECE_DRAG, look=PIECE,
         rotation=Uniform(0.0, 2.0 * math.pi), spin=Uniform(5.0, 15.0),  # about a random axis each
-        die_on_contact=True, on_contact=(Spawn(f"{name}_landed", 1, inherit=0.0),),
+        die_on_contact=True, on_contact=(Spawn("landed", 1, inherit=0.0, inherit_color=True),),
     )
     # At rest: flat on the floor (the quad's normal is its model y) with a random turn about the vertical.
     landed = ParticleKind(
-        f"{name}_landed", mass=PIECE_MASS, color=rgb, size=HALF_EDGE, look=PIECE,
+        "landed", mass=PIECE_MASS, size=HALF_EDGE, look=PIECE,
         rotation=Uniform(0.0, 2.0 * math.pi), spin_axis=(0.0, 1.0, 0.0),
     )
     return flying, landed
@@ -72,10 +70,10 @@ def scene() -> Scene:
     # A bundle is a wad of paper that flies nearly ballistically, then bursts into pieces.
     bundle = ParticleKind(
         "bundle", lifespan=Uniform(0.22, 0.5), mass=0.004, drag=Drag(coefficient=0.5, area=0.0012), look=Hidden(),
-        on_death=tuple(Spawn(name, PIECES_PER_BUNDLE, velocity=Directional(OnSphere(), Uniform(0.5, 3.5)),
-                             inherit=0.6) for name in PALETTE),
+        on_death=(Spawn("piece", PIECES_PER_BUNDLE, velocity=Directional(OnSphere(), Uniform(0.5, 3.5)),
+                        inherit=0.6),),
     )
-    kinds = (bundle,) + tuple(kind for name, rgb in PALETTE.items() for kind in _colour(name, rgb))
+    kinds = (bundle, *_pieces())
     return Scene(
         name="confetti",
         description=__doc__.strip(),

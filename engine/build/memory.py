@@ -32,6 +32,16 @@ from engine.sim.springs.stage import NetworkStage
 from engine.sim.springs.topology import NetworkTopology
 
 
+def drawn_constants(scene: Scene) -> list[tuple]:
+    """Per kind, the colour and the size all its particles are drawn with, or ``None`` for each where
+    every particle has its own: drawn per particle, or taken from a parent (``Spawn(inherit_color=True)``)."""
+    rules = [rule for k in scene.kinds for rule in k.spawn_rules]
+    takes_color = {r.kind for r in rules if r.inherit_color}
+    takes_size = {r.kind for r in rules if r.inherit_size is not None}
+    return [(None if k.name in takes_color else constant_or_none(k.color),
+             None if k.name in takes_size else constant_or_none(k.size)) for k in scene.kinds]
+
+
 def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attribute]:
     """The built-in attributes this scene needs, each with why, and the :data:`CATALOG` names in ``extra``
     that something reading the pool needs even where the scene does not (the USD cache: ``serial``)."""
@@ -43,9 +53,13 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
     if any(k.lifespan is not None or k.trails or k.spin is not None for k in kinds):  # trails, spin go by age
         needed += ["age", "lifespan"]
     painted = [k for k in visible if not isinstance(k.look, Mesh) or k.look.uses_particle_color]
-    if any(constant_or_none(k.color) is None for k in painted):
+    constants = dict(zip((k.name for k in kinds), drawn_constants(scene)))
+    rules = [rule for k in kinds for rule in k.spawn_rules]
+    # A parent passes on its own colour or size, so an inheriting rule needs the attribute kept.
+    if any(constants[k.name][0] is None for k in painted) or any(r.inherit_color for r in rules):
         needed.append("color")
-    if any(isinstance(k.look, (Sprite, Streak, Mesh)) and constant_or_none(k.size) is None for k in visible):
+    if any(isinstance(k.look, (Sprite, Streak, Mesh)) and constants[k.name][1] is None for k in visible) \
+            or any(r.inherit_size is not None for r in rules):
         needed.append("size")
     if any(k.rotation is not None or k.spin is not None for k in kinds):
         needed.append("rotation")

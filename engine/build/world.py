@@ -16,7 +16,14 @@ import math
 import numpy as np
 import taichi as ti
 
-from engine.build.memory import has_geometry, network_topology, plan_attributes, plan_custom_attributes, trail_count
+from engine.build.memory import (
+    drawn_constants,
+    has_geometry,
+    network_topology,
+    plan_attributes,
+    plan_custom_attributes,
+    trail_count,
+)
 from engine.build.preflight import check_build
 from engine.errors import EmberError
 from engine.render.appearance import Appearance, KindLook
@@ -31,7 +38,7 @@ from engine.render.sprites import SpriteRenderer
 from engine.render.translucent import TranslucentRenderer
 from engine.scene.spec import Scene
 from engine.sim import fields
-from engine.sim.creation import compile_initializer, constant_or_none
+from engine.sim.creation import compile_initializer
 from engine.sim.distributions import Constant
 from engine.sim.fields import FieldArena
 from engine.sim.frame import FramePath, ParticleFrame
@@ -129,7 +136,8 @@ class World:
                                                 [(i, self._motion(k)) for i, k in enumerate(scene.kinds)
                                                  if k.name in bodies], self.free_motion, self.integrator.name)
         geometry = has_geometry(scene)
-        looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
+        constants = drawn_constants(scene)
+        looks = [KindLook(k.look, color, size) for k, (color, size) in zip(scene.kinds, constants)]
         self.appearance = Appearance(self.pool, looks)
         has_over = any(k.over for k in looks)
         self.framebuffer = Framebuffer(width, height, geometry=geometry, over=has_over)
@@ -138,6 +146,7 @@ class World:
             offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, balls=scene.props, kinds=scene.kinds,
+                                             constants=constants,
                                              depth_read=any(k.visible for k in looks) or self.depth_layer)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
         self.sprites = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
@@ -191,13 +200,20 @@ class World:
             rules = []
             for trigger, group in (("death", kind.on_death), ("contact", kind.on_contact), ("trail", kind.trails)):
                 for rule in group:
-                    child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)],
-                                      rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity"),
-                                      rule.inherit)
+                    velocity = rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity")
+                    passed_on = {"inherit_color": rule.inherit_color, "size_scale": rule.inherit_size,
+                                 "inherited": tuple(self.pool.custom[n] for n in rule.inherit_attributes)}
                     if trigger == "trail":
-                        child.rate, child.emitted, child.stream = rule.rate, next(counters), streams.take(1)
+                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
+                                          rule.inherit, rate=rule.rate, emitted=next(counters),
+                                          stream=streams.take(1), **passed_on)
                     else:
-                        child.count = rule.count
+                        drawn = rule.fixed_count is None
+                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
+                                          rule.inherit, count=0 if drawn else rule.fixed_count,
+                                          sample_count=rule.count.sampler(1, streams, f"{kind.name} {trigger} count")
+                                          if drawn else None, probability=rule.probability,
+                                          stream=streams.take(1) if rule.probability < 1.0 else 0, **passed_on)
                     rules.append(child)
             rules_by_kind.append(rules)
         return rules_by_kind

@@ -91,7 +91,7 @@ class GeometryRenderer:
     """
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
-                 balls=(), kinds=(), supersample: int = SUPERSAMPLE, depth_read: bool = True,
+                 balls=(), kinds=(), constants=None, supersample: int = SUPERSAMPLE, depth_read: bool = True,
                  count_shading: bool = False):
         self.pool = pool
         self.framebuffer = framebuffer
@@ -160,7 +160,7 @@ class GeometryRenderer:
         self.meshes = None
         if self.has_meshes:
             self.meshes = MeshInstances(pool, kinds, self.triangle_count + self.segment_count,
-                                        BALL_BASE - len(self.balls))
+                                        BALL_BASE - len(self.balls), constants)
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
         self.floor = FloorShader(floor, light, self.balls) if floor is not None else None

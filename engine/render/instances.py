@@ -71,9 +71,11 @@ class MeshInstances:
         kinds: the scene's :class:`~engine.scene.spec.ParticleKind` tuple.
         first: the primitive id of slot 0's first triangle.
         limit: ids must stay below this one (the depth buffer's reserved ids begin there).
+        constants: per kind, (colour, size) all its particles share, or ``None`` for each read per
+            particle (:func:`engine.build.memory.drawn_constants`); ``None``: the kinds' constants.
     """
 
-    def __init__(self, pool: ParticlePool, kinds, first: int, limit: int):
+    def __init__(self, pool: ParticlePool, kinds, first: int, limit: int, constants=None):
         self.pool = pool
         self.first = first
         n = len(kinds)
@@ -86,7 +88,9 @@ class MeshInstances:
         self.patterns, self.shapes = [], []
         vertices, triangles, uvs = [], [], []
         vertex_count = triangle_count = 0
-        for index, kind in enumerate(kinds):
+        if constants is None:
+            constants = [(constant_or_none(k.color), constant_or_none(k.size)) for k in kinds]
+        for index, (kind, (constant_color, constant_size)) in enumerate(zip(kinds, constants)):
             look = kind.look
             if not isinstance(look, Mesh):
                 continue
@@ -98,7 +102,6 @@ class MeshInstances:
             vertex_count += len(data.vertices)
             triangle_count += len(data.triangles)
             scale[index] = look.scale
-            constant_size = constant_or_none(kind.size)
             size[index] = -1.0 if constant_size is None else constant_size  # -1: read the attribute
             rotates[index] = kind.tumbles
             closed[index] = data.is_closed()  # its back faces are always hidden by its front faces
@@ -108,10 +111,10 @@ class MeshInstances:
             if look.pattern is not None:
                 pattern[index] = len(self.patterns)
                 self.patterns.append(look.pattern.color_func())
-            elif constant_or_none(kind.color) is None:
+            elif constant_color is None:
                 reads_color[index] = 1
             else:
-                color[index] = constant_or_none(kind.color)
+                color[index] = constant_color
             self.shapes.append(look.shape)
         #: Triangles reserved per slot: the largest mesh among the kinds.
         self.per_slot = int(triangle_counts.max())

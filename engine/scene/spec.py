@@ -62,6 +62,17 @@ class Burst:
         checks.count("burst.count", self.count, maximum=MAX_COUNT)
 
 
+def _check_inheritance(owner: str, rule) -> None:
+    """The parent's attributes a spawn or trail rule copies into its children."""
+    checks.boolean(f"{owner}.inherit_color", rule.inherit_color)
+    if rule.inherit_size is not None:
+        checks.non_negative(f"{owner}.inherit_size", rule.inherit_size)
+    names = rule.inherit_attributes
+    if isinstance(names, str) or not all(isinstance(n, str) for n in tuple(names)):
+        raise EmberError(f"{owner}.inherit_attributes must be attribute names, got {names!r}")
+    object.__setattr__(rule, "inherit_attributes", tuple(names))
+
+
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Spawn:
@@ -69,17 +80,44 @@ class Spawn:
 
     A child starts at the parent's position with ``inherit`` times its
     velocity plus a draw from ``velocity`` [m/s].
+
+    Attributes:
+        count: children per parent: a whole number, or a distribution drawn
+            once per parent and rounded down (``Uniform(2, 7)``: 2 to 6).
+        probability: the share of parents the rule fires for, each decided
+            by a draw of its own (0.3: about three parents in ten).
+        inherit_color: the children take the parent's colour instead of
+            drawing their own.
+        inherit_size: the children's size is the parent's times this
+            (``None``: they draw their own).
+        inherit_attributes: names of the scene's own attributes
+            (``ParticleKind.attributes``) copied from the parent.
     """
 
     kind: str
-    count: int
+    count: object
     velocity: object = (0.0, 0.0, 0.0)
     inherit: float = 1.0
+    probability: float = 1.0
+    inherit_color: bool = False
+    inherit_size: float | None = None
+    inherit_attributes: tuple[str, ...] = ()
 
     def __post_init__(self):
-        checks.count("spawn.count", self.count, maximum=MAX_COUNT)
+        if isinstance(self.count, DISTRIBUTIONS):
+            as_distribution("spawn.count", self.count, 1)
+            check_lowest("spawn.count", self.count, 0.0, strict=False)
+        else:
+            checks.count("spawn.count", self.count, maximum=MAX_COUNT)
         object.__setattr__(self, "velocity", as_distribution("spawn.velocity", self.velocity, 3))
         checks.finite("spawn.inherit", self.inherit)
+        checks.unit_interval("spawn.probability", self.probability)
+        _check_inheritance("spawn", self)
+
+    @property
+    def fixed_count(self) -> int | None:
+        """The count when it is a whole number, ``None`` when it is drawn per parent."""
+        return None if isinstance(self.count, DISTRIBUTIONS) else self.count
 
 
 @checks.suggest_keywords
@@ -88,19 +126,25 @@ class Trail:
     """An emitter riding on each living parent: ``rate`` children per second each.
 
     Children appear along the parent's path over the last frame, with
-    ``inherit`` times its velocity plus a draw from ``velocity`` [m/s].
+    ``inherit`` times its velocity plus a draw from ``velocity`` [m/s];
+    ``inherit_color``, ``inherit_size`` and ``inherit_attributes`` copy the
+    parent's, as for :class:`Spawn`.
     """
 
     kind: str
     rate: float
     velocity: object = (0.0, 0.0, 0.0)
     inherit: float = 0.0
+    inherit_color: bool = False
+    inherit_size: float | None = None
+    inherit_attributes: tuple[str, ...] = ()
 
     def __post_init__(self):
         if checks.positive("trail.rate", self.rate) > MAX_RATE:
             raise EmberError(f"trail.rate must be at most {MAX_RATE:g}/s, got {self.rate:g}")
         object.__setattr__(self, "velocity", as_distribution("trail.velocity", self.velocity, 3))
         checks.finite("trail.inherit", self.inherit)
+        _check_inheritance("trail", self)
 
 
 @checks.suggest_keywords
@@ -331,9 +375,15 @@ class Scene:
             raise EmberError(f"scene {self.name!r} names a particle kind twice")
         for index, emitter in enumerate(self.emitters):
             self._check_kind(f"emitters.{emitter.name or index}", emitter.kind)  # as --set names it
+        own_attributes = {name for k in self.kinds for name in k.attributes}
         for kind in self.kinds:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
+                for name in rule.inherit_attributes:
+                    if name not in own_attributes:
+                        raise EmberError(f"{kind.name} spawn rule inherits unknown attribute {name!r}"
+                                         f"{checks.did_you_mean(name, own_attributes) or ';'} the scene's own "
+                                         f"attributes: {', '.join(sorted(own_attributes)) or 'none'}")
         self._check_networks()
         for force in self.forces:
             if not isinstance(force, FORCE_FIELDS):

@@ -93,16 +93,23 @@ class ChildRule:
     initialize: object
     sample_velocity: object
     inherit: float
-    count: int = 0  # death and contact
+    count: int = 0  # death and contact: children per parent, when it is not drawn
+    sample_count: object = None  # death and contact: sample(seed, own, event), drawn per parent, or None
+    probability: float = 1.0  # death and contact: the share of parents it fires for
     rate: float = 0.0  # trail, children per second
-    stream: int = 0
+    stream: int = 0  # trail: the positions along the path; death and contact: the probability's draw
     emitted: object = None  # trail: (capacity,) i32 field, children so far
+    inherit_color: bool = False  # the child takes the parent's colour
+    size_scale: float | None = None  # the child's size is the parent's times this (None: its own)
+    inherited: tuple = ()  # (capacity,) fields of the scene's own attributes copied from the parent
 
     def __post_init__(self):
         # Compile-time flags (Taichi scope compares no strings).
         self.is_death = self.trigger == "death"
         self.is_contact = self.trigger == "contact"
         self.is_trail = self.trigger == "trail"
+        self.draws_count = self.sample_count is not None
+        self.inherits_size = self.size_scale is not None
 
 
 @ti.data_oriented
@@ -213,8 +220,35 @@ class Lifecycle:
                 if state == SlotState.ALIVE and self._born(i):
                     n += self._trail_count(rule, i)
             elif self._fires(rule, i, state):
-                n += rule.count
+                n += self._rule_count(rule, i)
         return n
+
+    @ti.func
+    def _rule_count(self, rule: ti.template(), i: ti.i32) -> ti.i32:
+        """Children a firing death or contact rule gives parent ``i``: its count, or a draw of it rounded
+        down, and none where the parent's draw misses the rule's probability. Every draw is keyed by the
+        parent's serial, so phase 1 (requests) and phase 5 (spawns) count alike."""
+        n = 0
+        serial = self.pool.serial[i]
+        if ti.static(rule.draws_count):
+            n = ti.i32(ti.floor(ti.max(rule.sample_count(self.seed[None], serial, ti.u32(0)), 0.0)))
+        else:
+            n = rule.count
+        if ti.static(rule.probability < 1.0):
+            if uniform01(self.seed[None], serial, ti.u32(rule.stream)) >= rule.probability:
+                n = 0
+        return n
+
+    @ti.func
+    def _inherit(self, rule: ti.template(), parent: ti.i32, child: ti.i32):
+        """Copy what ``rule`` passes on from the parent's slot into its new child's."""
+        p = self.pool
+        if ti.static(rule.inherit_color):
+            p.color[child] = p.color[parent]
+        if ti.static(rule.inherits_size):
+            p.size[child] = p.size[parent] * rule.size_scale
+        for field in ti.static(rule.inherited):
+            field[child] = field[parent]
 
     @ti.func
     def _fires(self, rule: ti.template(), i: ti.i32, state: ti.i32) -> ti.i32:
@@ -288,14 +322,16 @@ class Lifecycle:
                             age0 = (1.0 - s) * frame_dt
                             rule.initialize(slot, own, parent_key, start + (x - start) * s + child_v * age0,
                                             child_v, age0)
+                            self._inherit(rule, i, slot)
                         j += 1
             elif self._fires(rule, i, state):
-                for _c in range(rule.count):
+                for _c in range(self._rule_count(rule, i)):
                     slot = self._take_slot(j, top)
                     if slot >= 0:
                         own = serial_base + ti.u32(j)
                         child_v = rule.inherit * v + rule.sample_velocity(seed, own, parent_key, heading)
                         rule.initialize(slot, own, parent_key, x, child_v, 0.0)
+                        self._inherit(rule, i, slot)
                     j += 1
         if ti.static(p.has_contact):
             p.contact[i] = ti.u8(0)
