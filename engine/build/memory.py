@@ -50,7 +50,7 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
     needed = ["position", "velocity", "mass"]
     if len(kinds) > 1:
         needed.append("kind")
-    if any(k.lifespan is not None or k.trails or k.spin is not None for k in kinds):  # trails, spin go by age
+    if any(k.lifespan is not None or k.trails or k.spin is not None or k.on_age for k in kinds):  # go by age
         needed += ["age", "lifespan"]
     painted = [k for k in visible if not isinstance(k.look, Mesh) or k.look.uses_particle_color]
     constants = dict(zip((k.name for k in kinds), drawn_constants(scene)))
@@ -71,10 +71,18 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
         needed.append("previous_position")
     if any(k.spawn_rules for k in kinds):
         needed.append("serial")
-    if any(k.on_contact and not k.die_on_contact for k in kinds):
+    if any(records_contact(k) for k in kinds):
         needed.append("contact")
+    if any(k.on_age for k in kinds):
+        needed.append("age_events")
     needed += [name for name in extra if name not in needed]
     return {name: CATALOG[name] for name in needed}
+
+
+def records_contact(kind) -> bool:
+    """Whether a kind's particles keep which colliders they touched: to spawn on contact while they
+    live, or to tell the colliders of a filtered contact rule apart when they die of it."""
+    return bool(kind.on_contact) and (not kind.die_on_contact or any(r.colliders for r in kind.on_contact))
 
 
 def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:

@@ -22,6 +22,7 @@ from engine.build.memory import (
     network_topology,
     plan_attributes,
     plan_custom_attributes,
+    records_contact,
     trail_count,
 )
 from engine.build.preflight import check_build
@@ -198,8 +199,10 @@ class World:
         rules_by_kind = []
         for kind in self.scene.kinds:
             rules = []
-            for trigger, group in (("death", kind.on_death), ("contact", kind.on_contact), ("trail", kind.trails)):
-                for rule in group:
+            groups = (("death", kind.on_death), ("contact", kind.on_contact), ("age", kind.on_age),
+                      ("trail", kind.trails))
+            for trigger, group in groups:
+                for order, rule in enumerate(group):
                     velocity = rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity")
                     passed_on = {"inherit_color": rule.inherit_color, "size_scale": rule.inherit_size,
                                  "inherited": tuple(self.pool.custom[n] for n in rule.inherit_attributes)}
@@ -214,6 +217,10 @@ class World:
                                           sample_count=rule.count.sampler(1, streams, f"{kind.name} {trigger} count")
                                           if drawn else None, probability=rule.probability,
                                           stream=streams.take(1) if rule.probability < 1.0 else 0, **passed_on)
+                        if trigger == "contact":
+                            child.contact_mask = self.scene.contact_mask(rule)
+                        elif trigger == "age":
+                            child.age, child.age_bit = rule.age, 1 << order
                     rules.append(child)
             rules_by_kind.append(rules)
         return rules_by_kind
@@ -234,8 +241,7 @@ class World:
         colliders = [c.collide_func() for c in scene.colliders] if kind.collides else []
         names += [f"collide: {c.name}" for c in scene.colliders] if kind.collides else []
         return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, drags),
-                          colliders, kind.die_on_contact, bool(kind.on_contact) and not kind.die_on_contact,
-                          names)
+                          colliders, kind.die_on_contact, records_contact(kind), names)
 
     # -- run ------------------------------------------------------------------
 

@@ -26,7 +26,7 @@ from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, c
 from engine.sim.emit.orbit import OrbitingDisk
 from engine.sim.emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from engine.sim.forces import FORCE_FIELDS, Air, Drag, Gravitation, Gravity
-from engine.sim.pool import CATALOG
+from engine.sim.pool import CATALOG, CONTACT_BITS
 from engine.sim.springs.network import SpringNetwork
 
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface, OrbitingDisk)
@@ -38,6 +38,8 @@ MAX_COUNT = 2**31 - 1
 MAX_RATE = 1.0e7
 #: Shortest integration step [s] that float32 time still resolves over a long render.
 MIN_DT = 1.0e-7
+#: Age rules a kind may have: each is one bit of the pool's ``age_events`` (u8).
+MAX_AGE_RULES = 8
 #: Longest pre-roll [s]: every second of it is simulated before the first frame, and float32 time
 #: keeps its resolution (an ulp of 600 s is 61 µs, a sixteenth of a 1 kHz substep).
 MAX_PREROLL = 600.0
@@ -92,6 +94,10 @@ class Spawn:
             (``None``: they draw their own).
         inherit_attributes: names of the scene's own attributes
             (``ParticleKind.attributes``) copied from the parent.
+        colliders: in ``on_contact``, the names of the colliders whose touch
+            fires the rule (``("floor",)``); empty: any collider's.
+        age: in ``on_age``, the parent's age [s] at which the rule fires,
+            once, while the parent lives.
     """
 
     kind: str
@@ -102,6 +108,8 @@ class Spawn:
     inherit_color: bool = False
     inherit_size: float | None = None
     inherit_attributes: tuple[str, ...] = ()
+    colliders: tuple[str, ...] = ()
+    age: float | None = None
 
     def __post_init__(self):
         if isinstance(self.count, DISTRIBUTIONS):
@@ -113,6 +121,11 @@ class Spawn:
         checks.finite("spawn.inherit", self.inherit)
         checks.unit_interval("spawn.probability", self.probability)
         _check_inheritance("spawn", self)
+        if isinstance(self.colliders, str) or not all(isinstance(n, str) for n in tuple(self.colliders)):
+            raise EmberError(f"spawn.colliders must be collider names, got {self.colliders!r}")
+        object.__setattr__(self, "colliders", tuple(self.colliders))
+        if self.age is not None:
+            checks.non_negative("spawn.age", self.age)
 
     @property
     def fixed_count(self) -> int | None:
@@ -207,7 +220,10 @@ class ParticleKind:
         drag: aerodynamic drag (``None``: none).
         collides: whether the scene's colliders act on it.
         die_on_contact: it dies when it touches a collider.
-        on_death, on_contact: spawn rules run when it expires / touches.
+        on_death, on_contact: spawn rules run when it expires / touches
+            (a contact rule may name its colliders).
+        on_age: spawn rules each run once, when it reaches the rule's ``age``
+            (at most :data:`MAX_AGE_RULES` a kind).
         trails: emitters riding on it.
         look: how it is drawn (:mod:`engine.render.looks`).
         rotation: initial orientation for rendering, rad (``None``: not kept).
@@ -231,6 +247,7 @@ class ParticleKind:
     die_on_contact: bool = False
     on_death: tuple[Spawn, ...] = ()
     on_contact: tuple[Spawn, ...] = ()
+    on_age: tuple[Spawn, ...] = ()
     trails: tuple[Trail, ...] = ()
     look: object = field(default_factory=Sprite)
     rotation: object = None
@@ -253,8 +270,19 @@ class ParticleKind:
         checks.boolean(f"{self.name}.die_on_contact", self.die_on_contact)
         if self.drag is not None and not isinstance(self.drag, Drag):
             raise EmberError(f"{self.name}.drag must be a Drag, got {self.drag!r}")
-        for label in ("on_death", "on_contact", "trails"):
+        for label in ("on_death", "on_contact", "on_age", "trails"):
             object.__setattr__(self, label, tuple(getattr(self, label)))
+        for label in ("on_death", "on_contact", "on_age"):
+            for rule in getattr(self, label):
+                if not isinstance(rule, Spawn):
+                    raise EmberError(f"{self.name}.{label} holds Spawn rules, got {rule!r}")
+                if (rule.age is not None) != (label == "on_age"):
+                    raise EmberError(f"{self.name}.{label}: " + ("a rule in on_age needs its age=" if
+                                     label == "on_age" else "age= belongs to the rules in on_age"))
+                if rule.colliders and label != "on_contact":
+                    raise EmberError(f"{self.name}.{label}: colliders= belongs to the rules in on_contact")
+        if len(self.on_age) > MAX_AGE_RULES:
+            raise EmberError(f"{self.name}.on_age holds at most {MAX_AGE_RULES} rules, got {len(self.on_age)}")
         check_look(f"{self.name}.look", self.look)
         if self.rotation is not None:
             object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
@@ -284,7 +312,7 @@ class ParticleKind:
     @property
     def spawn_rules(self) -> tuple:
         """Every rule that creates children from this kind."""
-        return self.on_death + self.on_contact + self.trails
+        return self.on_death + self.on_contact + self.on_age + self.trails
 
 
 @checks.suggest_keywords
@@ -379,6 +407,8 @@ class Scene:
         for kind in self.kinds:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
+                for name in getattr(rule, "colliders", ()):
+                    self._check_contact_collider(kind.name, name)
                 for name in rule.inherit_attributes:
                     if name not in own_attributes:
                         raise EmberError(f"{kind.name} spawn rule inherits unknown attribute {name!r}"
@@ -433,6 +463,21 @@ class Scene:
     def network_kinds(self) -> set[str]:
         """Names of the kinds whose particles are spring-network nodes."""
         return {n.kind for n in self.networks}
+
+    def _check_contact_collider(self, owner: str, name: str) -> None:
+        names = [c.name for c in self.colliders]
+        if name not in names:
+            raise EmberError(f"{owner} contact rule names unknown collider {name!r}"
+                             f"{checks.did_you_mean(name, names) or ';'} colliders: {', '.join(names) or 'none'}")
+        if names.index(name) >= CONTACT_BITS - 1:
+            raise EmberError(f"{owner} contact rule names collider {name!r}, number {names.index(name) + 1}: a "
+                             f"contact rule tells apart the first {CONTACT_BITS - 1} colliders only")
+
+    def contact_mask(self, rule) -> int:
+        """The bits of the ``contact`` attribute that fire contact ``rule`` (every bit: no filter)."""
+        if not rule.colliders:
+            return (1 << CONTACT_BITS) - 1
+        return sum(1 << k for k, c in enumerate(self.colliders) if c.name in rule.colliders)
 
     def _check_kind(self, owner: str, name: str) -> None:
         known = [k.name for k in self.kinds]

@@ -89,6 +89,8 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
             p.serial[slot] = own
         if ti.static(p.has_contact):
             p.contact[slot] = ti.u8(0)
+        if ti.static(p.has_age_events):
+            p.age_events[slot] = ti.u8(0)
         for emitted in ti.static(trail_counters):
             emitted[slot] = 0
         for target, dim, sample in ti.static(custom):

@@ -89,7 +89,7 @@ class EmissionEvent:
 class ChildRule:
     """A compiled spawn rule of one parent kind."""
 
-    trigger: str  # "death", "contact" or "trail"
+    trigger: str  # "death", "contact", "age" or "trail"
     initialize: object
     sample_velocity: object
     inherit: float
@@ -102,11 +102,15 @@ class ChildRule:
     inherit_color: bool = False  # the child takes the parent's colour
     size_scale: float | None = None  # the child's size is the parent's times this (None: its own)
     inherited: tuple = ()  # (capacity,) fields of the scene's own attributes copied from the parent
+    contact_mask: int = 0xFF  # contact: the bits of the colliders whose touch fires it
+    age: float = 0.0  # age: the parent's age [s] at which it fires
+    age_bit: int = 0  # age: its bit of the parent's age_events
 
     def __post_init__(self):
         # Compile-time flags (Taichi scope compares no strings).
         self.is_death = self.trigger == "death"
         self.is_contact = self.trigger == "contact"
+        self.is_age = self.trigger == "age"
         self.is_trail = self.trigger == "trail"
         self.draws_count = self.sample_count is not None
         self.inherits_size = self.size_scale is not None
@@ -124,7 +128,8 @@ class Lifecycle:
         self.rules_by_kind = rules_by_kind
         self.has_particle_requests = any(rules_by_kind)
         # A trail's requests follow its parent's age, which the host does not see: such scenes never skip.
-        self.has_trails = any(r.is_trail for rules in rules_by_kind for r in rules)
+        # Trails and age rules fire on living particles as they age: the pass runs every frame.
+        self.runs_every_frame = any(r.is_trail or r.is_age for rules in rules_by_kind for r in rules)
         self.rate_windows = [(e.start, e.stop) for e in events if e.is_rate]
         self.burst_frames = {e.burst_frame for e in events if not e.is_rate}
         self.kinds_with_rules = [(k, rules) for k, rules in enumerate(rules_by_kind) if rules]
@@ -164,13 +169,13 @@ class Lifecycle:
 
     def scheduled(self, frame: int, t0: float, t1: float) -> bool:
         """Whether frame ``frame``, [t0, t1) [s], runs the pass whatever the particles did: a
-        burst falls in it, a rate emitter is on during it, or the scene has trails.
+        burst falls in it, a rate emitter is on during it, or the scene has trails or age rules.
 
         Host-side and conservative: the kernel compares float32 times, rounded
         by 6e-8 relative, so a rate emitter counts from a little before its
         start to a little after its stop.
         """
-        if self.has_trails or frame in self.burst_frames:
+        if self.runs_every_frame or frame in self.burst_frames:
             return True
         slack = 1e-5 * (1.0 + abs(t0) + abs(t1))
         return any(t1 + slack > start and t0 - slack < stop for start, stop in self.rate_windows)
@@ -254,12 +259,17 @@ class Lifecycle:
     def _fires(self, rule: ti.template(), i: ti.i32, state: ti.i32) -> ti.i32:
         """Whether a death or contact rule runs for slot ``i`` this frame."""
         fires = 0
+        p = self.pool
         if ti.static(rule.is_death):
             fires = state == SlotState.EXPIRED
+        elif ti.static(rule.is_age):  # once: its bit is set when it spawns
+            fires = state == SlotState.ALIVE and p.age[i] >= rule.age and (p.age_events[i] & rule.age_bit) == 0
         else:
             fires = state == SlotState.TOUCHED
-            if ti.static(self.pool.has_contact):
-                fires = fires or (state == SlotState.ALIVE and self.pool.contact[i] != 0)
+            if ti.static(p.has_contact):
+                fires = fires or (state == SlotState.ALIVE and p.contact[i] != 0)
+                if ti.static(rule.contact_mask != 0xFF):  # only the colliders it names
+                    fires = fires and (ti.i32(p.contact[i]) & rule.contact_mask) != 0
         return fires
 
     @ti.func
@@ -325,6 +335,8 @@ class Lifecycle:
                             self._inherit(rule, i, slot)
                         j += 1
             elif self._fires(rule, i, state):
+                if ti.static(rule.is_age):
+                    p.age_events[i] |= ti.u8(rule.age_bit)
                 for _c in range(self._rule_count(rule, i)):
                     slot = self._take_slot(j, top)
                     if slot >= 0:

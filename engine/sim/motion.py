@@ -17,7 +17,7 @@ import taichi as ti
 
 from engine.sim.health import is_finite_state
 from engine.sim.kinds import dispatch
-from engine.sim.pool import Counter, ParticlePool, SlotState
+from engine.sim.pool import CONTACT_BITS, Counter, ParticlePool, SlotState
 
 vec3 = ti.math.vec3
 
@@ -78,9 +78,10 @@ class FreeMotion:
         if fate == SlotState.ALIVE:
             if age >= 0.0:
                 x, v = motion.step(x, v, m, t, dt)
-                for collide in ti.static(motion.colliders):
+                for k, collide in ti.static(enumerate(motion.colliders)):
                     x, v, hit = collide(x, v)
-                    touched |= hit
+                    if hit:  # a bit per collider (a true comparison may be any non-zero integer)
+                        touched |= ti.static(1 << min(k, CONTACT_BITS - 1))
                 if ti.static(motion.die_on_contact):
                     if touched:
                         fate = SlotState.TOUCHED

@@ -75,9 +75,14 @@ CATALOG: dict[str, Attribute] = {
     "spin_axis": Attribute(3, float, "unit", "axis a mesh particle's orientation turns about"),
     "previous_position": Attribute(3, float, "m", "position at the start of the frame (trails)"),
     "serial": Attribute(1, ti.u32, "", "spawn serial: the key of its children's random draws"),
-    "contact": Attribute(1, ti.u8, "", "touched a collider this frame (spawn on contact)"),
+    "contact": Attribute(1, ti.u8, "", "the colliders touched this frame, a bit each (spawn on contact)"),
+    "age_events": Attribute(1, ti.u8, "", "the age rules that have fired, a bit each (spawn at an age)"),
     "trail_emitted": Attribute(1, ti.i32, "particles", "children a trail has emitted (one per trail rule)"),
 }
+
+#: Colliders a contact rule can tell apart: one bit each of ``contact`` (u8); the last bit stands for
+#: that collider and every one after it.
+CONTACT_BITS = 8
 
 #: Book-keeping every pool has for each slot: its state and its place on the free stack.
 SLOT_BOOKKEEPING = (fields.FieldSpec("state", ti.u8), fields.FieldSpec("free_stack", ti.i32))

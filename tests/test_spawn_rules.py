@@ -1,11 +1,11 @@
-"""Spawn rules that pass on the parent's colour, size and own attributes, counts drawn per parent, and
-a share of parents a rule fires for."""
+"""Spawn rules: children that take the parent's colour, size and own attributes, counts drawn per
+parent, a share of parents a rule fires for, contact rules for named colliders, and rules at an age."""
 
 import numpy as np
 import pytest
 
 import engine
-from engine import Burst, Emitter, ParticleKind, Point, Scene, Spawn, Sprite, Trail, Uniform
+from engine import Burst, Choice, Emitter, ParticleKind, Plane, Point, Scene, Spawn, Sprite, Trail, Uniform
 from engine.errors import EmberError
 
 PARENTS = 400
@@ -80,6 +80,35 @@ def test_drawn_counts_and_probability_have_their_expected_totals(grown):
     assert world.stats()["dropped"] == 0
 
 
+def test_a_contact_rule_fires_for_the_colliders_it_names_and_an_age_rule_once():
+    # Thrown sideways from 1 m up at 3 m/s, a piece reaches the wall at x = 0.5 m after 0.17 s, 0.14 m
+    # lower; at 0.2 m/s it lands on the floor after 0.45 s, 9 cm out. Each dies at its first touch.
+    thrown = ParticleKind(
+        "thrown", die_on_contact=True, lifespan=3.0,
+        on_contact=(Spawn("off_wall", 1, colliders=("wall",)), Spawn("off_floor", 1, colliders=("floor",)),
+                    Spawn("off_any", 1)),
+        on_age=(Spawn("at_tenth", 2, age=0.1),))
+    kinds = (thrown,) + tuple(ParticleKind(name, look=Sprite(), collides=False) for name in
+                              ("off_wall", "off_floor", "off_any", "at_tenth"))
+    scene = Scene(name="walls", description="", kinds=kinds, capacity=4_000, gravity=(0.0, -9.81, 0.0),
+                  colliders=(Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), name="floor"),
+                             Plane((0.5, 0.0, 0.0), (-1.0, 0.0, 0.0), name="wall")),
+                  emitters=(Emitter("thrown", shape=Point((0.0, 1.0, 0.0)), bursts=(Burst(0.0, 300),),
+                                    velocity=Choice(((0.2, 0.0, 0.0), (3.0, 0.0, 0.0)))),))
+    world = engine.build(scene, 32, 18, seed=3)
+    world.step()
+    fast = int((world.pool.velocity.to_numpy()[world.pool.live_mask()][:, 0] > 1.0).sum())
+    assert 100 < fast < 200
+    for _ in range(20):  # 0.7 s: every one has touched the wall or the floor
+        world.step()
+    live, kind = world.pool.live_mask(), world.pool.kind.to_numpy()
+    wall, floor, anything, tenth = ((live & (kind == k)).sum() for k in (1, 2, 3, 4))
+    assert not (live & (kind == 0)).any()
+    assert (wall, floor, anything) == (fast, 300 - fast, 300), "a child per touch, of the collider touched"
+    # At 0.1 s every one still flies: two children each, and only once.
+    assert tenth == 2 * 300
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda: Spawn("p", 1, probability=1.5), "spawn.probability must be in [0, 1]"),
     (lambda: Spawn("p", Uniform(-2.0, 1.0)), "spawn.count must be >= 0"),
@@ -89,6 +118,13 @@ def test_drawn_counts_and_probability_have_their_expected_totals(grown):
                    kinds=(ParticleKind("p", attributes={"heat": 1.0},
                                        on_death=(Spawn("p", 1, inherit_attributes=("haet",)),)),)),
      "p spawn rule inherits unknown attribute 'haet'; did you mean 'heat'?"),
+    (lambda: Scene(name="s", description="", emitters=(), colliders=(Plane(name="floor"),),
+                   kinds=(ParticleKind("p", on_contact=(Spawn("p", 1, colliders=("flor",)),)),)),
+     "p contact rule names unknown collider 'flor'; did you mean 'floor'? colliders: floor"),
+    (lambda: ParticleKind("p", on_death=(Spawn("p", 1, colliders=("floor",)),)),
+     "p.on_death: colliders= belongs to the rules in on_contact"),
+    (lambda: ParticleKind("p", on_age=(Spawn("p", 1),)), "p.on_age: a rule in on_age needs its age="),
+    (lambda: ParticleKind("p", on_death=(Spawn("p", 1, age=1.0),)), "p.on_death: age= belongs to the rules in"),
 ])
 def test_bad_inheritance_is_refused_in_one_line(make, message):
     with pytest.raises(EmberError) as caught:
