@@ -139,8 +139,9 @@ def _folder_problems(out: Path, overwrite: bool, resume: bool) -> list[str]:
         held = f"{len(frames)} frame{'s' if len(frames) != 1 else ''}" if frames else "a checkpoint"
         if frames and saved.exists():
             held += " and a checkpoint"
+        resume = ", --resume to continue from its checkpoint," if saved.exists() else ""
         return [f"output folder {out}/ already holds {held} from an earlier render; pass --overwrite to replace "
-                "them, --resume to continue from its checkpoint, or choose another --out"]
+                f"them{resume} or choose another --out"]
     return []
 
 
@@ -486,8 +487,9 @@ def render(job: RenderJob, stop=None, recorders=(), announce: bool = True):
         elif job.atlas is not None and job.overwrite:
             atlas_job.remove_progress(out)
         kind = "" if sequence else f" as {job.format}"
+        preroll = f", after a {job.scene.preroll:g} s pre-roll" if world.preroll_frames else ""
         say(f"rendering {job.scene.name}: {job.frames} frames at {job.width}x{job.height} on {backend} "
-            f"{what}{kind}")
+            f"{what}{kind}{preroll}")
     cache_recorders, recorded = _recorders(job, world, sequence)
     main = None
     if job.atlas is not None:

@@ -16,7 +16,15 @@ import math
 import numpy as np
 import taichi as ti
 
-from engine.build.memory import has_geometry, network_topology, plan_attributes, plan_custom_attributes, trail_count
+from engine.build.memory import (
+    drawn_constants,
+    has_geometry,
+    network_topology,
+    plan_attributes,
+    plan_custom_attributes,
+    records_contact,
+    trail_count,
+)
 from engine.build.preflight import check_build
 from engine.errors import EmberError
 from engine.render.appearance import Appearance, KindLook
@@ -31,7 +39,7 @@ from engine.render.sprites import SpriteRenderer
 from engine.render.translucent import TranslucentRenderer
 from engine.scene.spec import Scene
 from engine.sim import fields
-from engine.sim.creation import compile_initializer, constant_or_none
+from engine.sim.creation import compile_initializer
 from engine.sim.distributions import Constant
 from engine.sim.fields import FieldArena
 from engine.sim.frame import FramePath, ParticleFrame
@@ -68,8 +76,10 @@ class World:
         self.width, self.height = width, height
         self.depth_layer = depth_layer
         self.frame_dt = 1.0 / scene.fps
-        self.time = 0.0
-        self.frame = 0
+        #: Frames simulated before the first, unseen (``Scene.preroll``).
+        self.preroll_frames = round(scene.preroll * scene.fps)
+        self.time = 0.0  # the simulation's [s], pre-roll included
+        self.frame = 0  # frames stepped since the first (the pre-roll's not counted)
         # The View of the camera last drawn from, refilled only when the camera moves.
         self._view, self._view_camera = None, None
         self.integrator = INTEGRATORS[integrator]()
@@ -127,7 +137,8 @@ class World:
                                                 [(i, self._motion(k)) for i, k in enumerate(scene.kinds)
                                                  if k.name in bodies], self.free_motion, self.integrator.name)
         geometry = has_geometry(scene)
-        looks = [KindLook(k.look, constant_or_none(k.color), constant_or_none(k.size)) for k in scene.kinds]
+        constants = drawn_constants(scene)
+        looks = [KindLook(k.look, color, size) for k, (color, size) in zip(scene.kinds, constants)]
         self.appearance = Appearance(self.pool, looks)
         has_over = any(k.over for k in looks)
         self.framebuffer = Framebuffer(width, height, geometry=geometry, over=has_over)
@@ -136,6 +147,7 @@ class World:
             offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, balls=scene.props, kinds=scene.kinds,
+                                             constants=constants,
                                              depth_read=any(k.visible for k in looks) or self.depth_layer)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
         self.sprites = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
@@ -187,15 +199,28 @@ class World:
         rules_by_kind = []
         for kind in self.scene.kinds:
             rules = []
-            for trigger, group in (("death", kind.on_death), ("contact", kind.on_contact), ("trail", kind.trails)):
-                for rule in group:
-                    child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)],
-                                      rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity"),
-                                      rule.inherit)
+            groups = (("death", kind.on_death), ("contact", kind.on_contact), ("age", kind.on_age),
+                      ("trail", kind.trails))
+            for trigger, group in groups:
+                for order, rule in enumerate(group):
+                    velocity = rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity")
+                    passed_on = {"inherit_color": rule.inherit_color, "size_scale": rule.inherit_size,
+                                 "inherited": tuple(self.pool.custom[n] for n in rule.inherit_attributes)}
                     if trigger == "trail":
-                        child.rate, child.emitted, child.stream = rule.rate, next(counters), streams.take(1)
+                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
+                                          rule.inherit, rate=rule.rate, emitted=next(counters),
+                                          stream=streams.take(1), **passed_on)
                     else:
-                        child.count = rule.count
+                        drawn = rule.fixed_count is None
+                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
+                                          rule.inherit, count=0 if drawn else rule.fixed_count,
+                                          sample_count=rule.count.sampler(1, streams, f"{kind.name} {trigger} count")
+                                          if drawn else None, probability=rule.probability,
+                                          stream=streams.take(1) if rule.probability < 1.0 else 0, **passed_on)
+                        if trigger == "contact":
+                            child.contact_mask = self.scene.contact_mask(rule)
+                        elif trigger == "age":
+                            child.age, child.age_bit = rule.age, 1 << order
                     rules.append(child)
             rules_by_kind.append(rules)
         return rules_by_kind
@@ -216,8 +241,7 @@ class World:
         colliders = [c.collide_func() for c in scene.colliders] if kind.collides else []
         names += [f"collide: {c.name}" for c in scene.colliders] if kind.collides else []
         return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, drags),
-                          colliders, kind.die_on_contact, bool(kind.on_contact) and not kind.die_on_contact,
-                          names)
+                          colliders, kind.die_on_contact, records_contact(kind), names)
 
     # -- run ------------------------------------------------------------------
 
@@ -253,11 +277,29 @@ class World:
                 fields.update({f"{prefix}.{name}": field for name, field in stage.state_fields().items()})
         return fields
 
+    @property
+    def clip_time(self) -> float:
+        """The shot's time [s]: ``frame / fps``, from the first frame, pre-roll left out (the camera's time)."""
+        return self.frame * self.frame_dt
+
     def step(self) -> None:
-        """Advance one frame: create and destroy, then move through the substeps."""
-        next_time = (self.frame + 1) * self.frame_dt
+        """Advance one frame: create and destroy, then move through the substeps.
+
+        The first step from the start also simulates the scene's pre-roll,
+        ``preroll_frames`` frames that are not counted in :attr:`frame`; the
+        simulation's :attr:`time` runs on through them.
+        """
+        if self.frame == 0 and self.time == 0.0:  # at the start: the pre-roll first
+            for tick in range(self.preroll_frames):
+                self._advance(tick)
+        self._advance(self.frame + self.preroll_frames)
+        self.frame += 1
+
+    def _advance(self, tick: int) -> None:
+        """Simulate the ``tick``-th frame since the start, pre-roll included, into ``(tick + 1) / fps`` s."""
+        next_time = (tick + 1) * self.frame_dt
         clock = self.clock
-        self.particles.advance(self.frame, self.time, next_time, clock)  # the stages "lifecycle" and "motion"
+        self.particles.advance(tick, self.time, next_time, clock)  # the stages "lifecycle" and "motion"
         if self.gravitation is not None:
             with clock.stage("gravitation"):
                 self.gravitation.advance(self.time)
@@ -265,7 +307,6 @@ class World:
             with clock.stage("networks"):
                 self.network_stage.advance(self.time)
         self.time = next_time
-        self.frame += 1
 
     def render(self, camera=None, transparent: bool = False) -> np.ndarray:
         """The current frame as (height, width, 3) uint8 sRGB.
@@ -301,14 +342,14 @@ class World:
                                         transparent, rgba, glow_layer, self.clock)
         if glow and glow_layer is None:
             glow_layer = np.zeros((self.height, self.width, 3), np.float32)  # a scene without bloom glows nowhere
-        return LinearFrame(rgba=rgba, transparent=transparent, glow=glow_layer, depth=depth, time=self.time,
+        return LinearFrame(rgba=rgba, transparent=transparent, glow=glow_layer, depth=depth, time=self.clip_time,
                            camera=placed, scene=self.scene.name, width=self.width, height=self.height)
 
     def _draw(self, camera=None):
         """Draw every pass of the current frame into the framebuffer; the camera placed at this time."""
         clock = self.clock
         with clock.stage("camera"):
-            placed = camera_at(camera or self.scene.camera, self.time)
+            placed = camera_at(camera or self.scene.camera, self.clip_time)
             moved = placed != self._view_camera
             if moved:  # refilling the View costs about 0.3 ms: only when the camera moves
                 self._view, self._view_camera = placed.view(self.width, self.height, into=self._view), placed
@@ -323,10 +364,14 @@ class World:
         return placed
 
     def stats(self) -> dict[str, int]:
-        """Live particles now and running totals."""
+        """Live particles now and running totals.
+
+        ``alive`` counts the particles living now; a slot whose particle died in this frame's motion
+        is held until the next frame's lifecycle frees it (``pool.alive_count()`` still counts it).
+        """
         counters = self.pool.counters.to_numpy()
         return {
-            "alive": self.pool.alive_count(),
+            "alive": int(self.pool.live_mask().sum()),
             "peak_alive": self.peak_alive,
             "spawned": int(counters[Counter.SPAWNED]),
             "died": int(counters[Counter.DIED]),

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import numbers
 import re
 import sys
 from dataclasses import dataclass
@@ -59,7 +60,7 @@ NAME_FIELDS = ("name", "description")
 
 #: Units of parameters, by ``Class.field`` or, failing that, by field name.
 UNITS: dict[str, str] = {
-    "capacity": "particles", "fps": "frames/s", "substeps": "per frame", "duration": "s",
+    "capacity": "particles", "fps": "frames/s", "substeps": "per frame", "duration": "s", "preroll": "s",
     "gravity": "m/s²", "acceleration": "m/s²", "exposure": "× light", "seed": "",
     "background": "linear RGB", "background_top": "linear RGB",
     "density": "kg/m³", "wind": "m/s", "gust": "× wind", "gust_period": "s", "gust_length": "m",
@@ -278,7 +279,13 @@ def value_at(scene: Scene, key: str):
 def _coerce(raw, current):
     """Text becomes a value, except where the parameter itself is text."""
     if isinstance(raw, str) and not isinstance(current, str):
-        return parse_value(raw)
+        try:
+            return parse_value(raw)
+        except EmberError:
+            # A bare word for a number: the advice to quote text cannot help here.
+            if raw.strip().isidentifier() and isinstance(current, numbers.Real) and not isinstance(current, bool):
+                raise EmberError(f"takes a number (now {format_value(current)}), got {short_text(raw)}") from None
+            raise
     return _from_config(raw)
 
 

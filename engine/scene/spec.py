@@ -20,13 +20,13 @@ from engine import checks
 from engine.errors import EmberError
 from engine.render.bloom import Bloom
 from engine.render.camera import CAMERAS, Camera
-from engine.render.looks import NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
+from engine.render.looks import LOOKS, NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
 from engine.sim.collide import COLLIDERS, KillBox
 from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from engine.sim.emit.orbit import OrbitingDisk
 from engine.sim.emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
 from engine.sim.forces import FORCE_FIELDS, Air, Drag, Gravitation, Gravity
-from engine.sim.pool import CATALOG
+from engine.sim.pool import CATALOG, CONTACT_BITS
 from engine.sim.springs.network import SpringNetwork
 
 SHAPES = (Point, Points, Segment, Disk, Sphere, MeshSurface, OrbitingDisk)
@@ -38,6 +38,11 @@ MAX_COUNT = 2**31 - 1
 MAX_RATE = 1.0e7
 #: Shortest integration step [s] that float32 time still resolves over a long render.
 MIN_DT = 1.0e-7
+#: Age rules a kind may have: each is one bit of the pool's ``age_events`` (u8).
+MAX_AGE_RULES = 8
+#: Longest pre-roll [s]: every second of it is simulated before the first frame, and float32 time
+#: keeps its resolution (an ulp of 600 s is 61 µs, a sixteenth of a 1 kHz substep).
+MAX_PREROLL = 600.0
 
 
 def _name(owner: str, value: str) -> str:
@@ -59,6 +64,17 @@ class Burst:
         checks.count("burst.count", self.count, maximum=MAX_COUNT)
 
 
+def _check_inheritance(owner: str, rule) -> None:
+    """The parent's attributes a spawn or trail rule copies into its children."""
+    checks.boolean(f"{owner}.inherit_color", rule.inherit_color)
+    if rule.inherit_size is not None:
+        checks.non_negative(f"{owner}.inherit_size", rule.inherit_size)
+    names = rule.inherit_attributes
+    if isinstance(names, str) or not all(isinstance(n, str) for n in tuple(names)):
+        raise EmberError(f"{owner}.inherit_attributes must be attribute names, got {names!r}")
+    object.__setattr__(rule, "inherit_attributes", tuple(names))
+
+
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Spawn:
@@ -66,17 +82,55 @@ class Spawn:
 
     A child starts at the parent's position with ``inherit`` times its
     velocity plus a draw from ``velocity`` [m/s].
+
+    Attributes:
+        count: children per parent: a whole number, or a distribution drawn
+            once per parent and rounded down (``Uniform(2, 7)``: 2 to 6).
+        probability: the share of parents the rule fires for, each decided
+            by a draw of its own (0.3: about three parents in ten).
+        inherit_color: the children take the parent's colour instead of
+            drawing their own.
+        inherit_size: the children's size is the parent's times this
+            (``None``: they draw their own).
+        inherit_attributes: names of the scene's own attributes
+            (``ParticleKind.attributes``) copied from the parent.
+        colliders: in ``on_contact``, the names of the colliders whose touch
+            fires the rule (``("floor",)``); empty: any collider's.
+        age: in ``on_age``, the parent's age [s] at which the rule fires,
+            once, while the parent lives.
     """
 
     kind: str
-    count: int
+    count: object
     velocity: object = (0.0, 0.0, 0.0)
     inherit: float = 1.0
+    probability: float = 1.0
+    inherit_color: bool = False
+    inherit_size: float | None = None
+    inherit_attributes: tuple[str, ...] = ()
+    colliders: tuple[str, ...] = ()
+    age: float | None = None
 
     def __post_init__(self):
-        checks.count("spawn.count", self.count, maximum=MAX_COUNT)
+        if isinstance(self.count, DISTRIBUTIONS):
+            as_distribution("spawn.count", self.count, 1)
+            check_lowest("spawn.count", self.count, 0.0, strict=False)
+        else:
+            checks.count("spawn.count", self.count, maximum=MAX_COUNT)
         object.__setattr__(self, "velocity", as_distribution("spawn.velocity", self.velocity, 3))
         checks.finite("spawn.inherit", self.inherit)
+        checks.unit_interval("spawn.probability", self.probability)
+        _check_inheritance("spawn", self)
+        if isinstance(self.colliders, str) or not all(isinstance(n, str) for n in tuple(self.colliders)):
+            raise EmberError(f"spawn.colliders must be collider names, got {self.colliders!r}")
+        object.__setattr__(self, "colliders", tuple(self.colliders))
+        if self.age is not None:
+            checks.non_negative("spawn.age", self.age)
+
+    @property
+    def fixed_count(self) -> int | None:
+        """The count when it is a whole number, ``None`` when it is drawn per parent."""
+        return None if isinstance(self.count, DISTRIBUTIONS) else self.count
 
 
 @checks.suggest_keywords
@@ -85,19 +139,25 @@ class Trail:
     """An emitter riding on each living parent: ``rate`` children per second each.
 
     Children appear along the parent's path over the last frame, with
-    ``inherit`` times its velocity plus a draw from ``velocity`` [m/s].
+    ``inherit`` times its velocity plus a draw from ``velocity`` [m/s];
+    ``inherit_color``, ``inherit_size`` and ``inherit_attributes`` copy the
+    parent's, as for :class:`Spawn`.
     """
 
     kind: str
     rate: float
     velocity: object = (0.0, 0.0, 0.0)
     inherit: float = 0.0
+    inherit_color: bool = False
+    inherit_size: float | None = None
+    inherit_attributes: tuple[str, ...] = ()
 
     def __post_init__(self):
         if checks.positive("trail.rate", self.rate) > MAX_RATE:
             raise EmberError(f"trail.rate must be at most {MAX_RATE:g}/s, got {self.rate:g}")
         object.__setattr__(self, "velocity", as_distribution("trail.velocity", self.velocity, 3))
         checks.finite("trail.inherit", self.inherit)
+        _check_inheritance("trail", self)
 
 
 @checks.suggest_keywords
@@ -146,7 +206,7 @@ class Emitter:
         return int(self.rate > 0) + len(self.bursts)
 
 
-@checks.suggest_keywords
+@checks.suggest_keywords(elsewhere=(("look", LOOKS),))
 @dataclass(frozen=True)
 class ParticleKind:
     """One kind of particle: its creation rule, physics and look.
@@ -160,7 +220,10 @@ class ParticleKind:
         drag: aerodynamic drag (``None``: none).
         collides: whether the scene's colliders act on it.
         die_on_contact: it dies when it touches a collider.
-        on_death, on_contact: spawn rules run when it expires / touches.
+        on_death, on_contact: spawn rules run when it expires / touches
+            (a contact rule may name its colliders).
+        on_age: spawn rules each run once, when it reaches the rule's ``age``
+            (at most :data:`MAX_AGE_RULES` a kind).
         trails: emitters riding on it.
         look: how it is drawn (:mod:`engine.render.looks`).
         rotation: initial orientation for rendering, rad (``None``: not kept).
@@ -184,6 +247,7 @@ class ParticleKind:
     die_on_contact: bool = False
     on_death: tuple[Spawn, ...] = ()
     on_contact: tuple[Spawn, ...] = ()
+    on_age: tuple[Spawn, ...] = ()
     trails: tuple[Trail, ...] = ()
     look: object = field(default_factory=Sprite)
     rotation: object = None
@@ -206,8 +270,19 @@ class ParticleKind:
         checks.boolean(f"{self.name}.die_on_contact", self.die_on_contact)
         if self.drag is not None and not isinstance(self.drag, Drag):
             raise EmberError(f"{self.name}.drag must be a Drag, got {self.drag!r}")
-        for label in ("on_death", "on_contact", "trails"):
+        for label in ("on_death", "on_contact", "on_age", "trails"):
             object.__setattr__(self, label, tuple(getattr(self, label)))
+        for label in ("on_death", "on_contact", "on_age"):
+            for rule in getattr(self, label):
+                if not isinstance(rule, Spawn):
+                    raise EmberError(f"{self.name}.{label} holds Spawn rules, got {rule!r}")
+                if (rule.age is not None) != (label == "on_age"):
+                    raise EmberError(f"{self.name}.{label}: " + ("a rule in on_age needs its age=" if
+                                     label == "on_age" else "age= belongs to the rules in on_age"))
+                if rule.colliders and label != "on_contact":
+                    raise EmberError(f"{self.name}.{label}: colliders= belongs to the rules in on_contact")
+        if len(self.on_age) > MAX_AGE_RULES:
+            raise EmberError(f"{self.name}.on_age holds at most {MAX_AGE_RULES} rules, got {len(self.on_age)}")
         check_look(f"{self.name}.look", self.look)
         if self.rotation is not None:
             object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
@@ -237,7 +312,7 @@ class ParticleKind:
     @property
     def spawn_rules(self) -> tuple:
         """Every rule that creates children from this kind."""
-        return self.on_death + self.on_contact + self.trails
+        return self.on_death + self.on_contact + self.on_age + self.trails
 
 
 @checks.suggest_keywords
@@ -251,6 +326,9 @@ class Scene:
             1 / (fps · substeps) [s].
         duration: default length [s]; ``ember render`` renders
             ``round(duration · fps)`` frames unless told otherwise.
+        preroll: simulated before the first frame and not rendered [s]
+            (``round(preroll · fps)`` frames), so the shot opens on an effect
+            already under way; the camera's time starts at the first frame.
         forces: force fields acting on every particle and node (:class:`Attractor`,
             :class:`Vortex`, :class:`CurlNoise`, ...).
         gravitation: mutual attraction of the particles of some kinds
@@ -284,6 +362,7 @@ class Scene:
     fps: float = 30.0
     substeps: int = 4
     duration: float = 5.0
+    preroll: float = 0.0
     camera: Camera = field(default_factory=Camera)
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     background_top: tuple[float, float, float] | None = None
@@ -302,6 +381,8 @@ class Scene:
         if self.dt < MIN_DT:
             raise EmberError(f"dt = 1 / (fps · substeps) must be at least {MIN_DT:g} s, got {self.dt:.3g} s")
         checks.positive("duration", self.duration)
+        if checks.non_negative("preroll", self.preroll) > MAX_PREROLL:
+            raise EmberError(f"preroll must be at most {MAX_PREROLL:g} s, got {self.preroll:g} s")
         checks.positive("exposure", self.exposure)
         checks.count("seed", self.seed, maximum=checks.MAX_SEED)
         if not isinstance(self.gravity, Gravity):
@@ -320,11 +401,19 @@ class Scene:
             raise EmberError(f"scene {self.name!r} has no particle kinds")
         if len(set(names)) != len(names):
             raise EmberError(f"scene {self.name!r} names a particle kind twice")
-        for emitter in self.emitters:
-            self._check_kind("emitter", emitter.kind)
+        for index, emitter in enumerate(self.emitters):
+            self._check_kind(f"emitters.{emitter.name or index}", emitter.kind)  # as --set names it
+        own_attributes = {name for k in self.kinds for name in k.attributes}
         for kind in self.kinds:
             for rule in kind.spawn_rules:
                 self._check_kind(f"{kind.name} spawn rule", rule.kind)
+                for name in getattr(rule, "colliders", ()):
+                    self._check_contact_collider(kind.name, name)
+                for name in rule.inherit_attributes:
+                    if name not in own_attributes:
+                        raise EmberError(f"{kind.name} spawn rule inherits unknown attribute {name!r}"
+                                         f"{checks.did_you_mean(name, own_attributes) or ';'} the scene's own "
+                                         f"attributes: {', '.join(sorted(own_attributes)) or 'none'}")
         self._check_networks()
         for force in self.forces:
             if not isinstance(force, FORCE_FIELDS):
@@ -375,10 +464,26 @@ class Scene:
         """Names of the kinds whose particles are spring-network nodes."""
         return {n.kind for n in self.networks}
 
+    def _check_contact_collider(self, owner: str, name: str) -> None:
+        names = [c.name for c in self.colliders]
+        if name not in names:
+            raise EmberError(f"{owner} contact rule names unknown collider {name!r}"
+                             f"{checks.did_you_mean(name, names) or ';'} colliders: {', '.join(names) or 'none'}")
+        if names.index(name) >= CONTACT_BITS - 1:
+            raise EmberError(f"{owner} contact rule names collider {name!r}, number {names.index(name) + 1}: a "
+                             f"contact rule tells apart the first {CONTACT_BITS - 1} colliders only")
+
+    def contact_mask(self, rule) -> int:
+        """The bits of the ``contact`` attribute that fire contact ``rule`` (every bit: no filter)."""
+        if not rule.colliders:
+            return (1 << CONTACT_BITS) - 1
+        return sum(1 << k for k, c in enumerate(self.colliders) if c.name in rule.colliders)
+
     def _check_kind(self, owner: str, name: str) -> None:
         known = [k.name for k in self.kinds]
         if name not in known:
-            raise EmberError(f"{owner} refers to unknown particle kind {name!r}; known: {', '.join(known)}")
+            nearest = checks.did_you_mean(name, known) or ";"
+            raise EmberError(f"{owner} refers to unknown particle kind {name!r}{nearest} known: {', '.join(known)}")
 
     def kind_index(self, name: str) -> int:
         """Position of the kind called ``name`` in :attr:`kinds`."""
