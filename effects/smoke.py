@@ -16,6 +16,7 @@ from engine import (
     Gradient,
     InCone,
     KillBox,
+    Light,
     ParticleKind,
     Scene,
     Solid,
@@ -36,13 +37,14 @@ def scene() -> Scene:
         "puff",
         lifespan=Uniform(5.0, 7.0),
         mass=1e-4,
-        color=Choice(((0.24, 0.24, 0.25), (0.3, 0.3, 0.31), (0.36, 0.355, 0.36), (0.42, 0.415, 0.42))),
+        # Lit by the sky light below (ambient 0.2 of it in the shadowed side), so paler than they look.
+        color=Choice(((0.42, 0.42, 0.44), (0.52, 0.52, 0.54), (0.63, 0.62, 0.63), (0.73, 0.73, 0.73))),
         size=Uniform(0.25, 0.4),
         drag=Drag(coefficient=1.0, area=0.05),
         collides=False,
         rotation=Uniform(0.0, 6.283),
         spin=Uniform(-0.4, 0.4),
-        look=Sprite(shape="smoke", blend="over", fade=0.0, soft=0.4,
+        look=Sprite(shape="smoke", blend="over", fade=0.0, soft=0.4, lit=True,
                     color_over_life=Gradient(((0.0, (1.3, 0.95, 0.7)), (0.12, (1.0, 1.0, 1.0)),
                                               (1.0, (1.1, 1.1, 1.15)))),
                     opacity_over_life=Curve(((0.0, 0.0), (0.08, 0.5), (0.5, 0.3), (1.0, 0.0))),
@@ -84,4 +86,6 @@ def scene() -> Scene:
         background=(0.22, 0.15, 0.12),
         background_top=(0.03, 0.045, 0.09),
         floor=Floor(pattern=Solid((0.12, 0.1, 0.09)), extent=20.0),
+        # Evening light from the upper left: the puffs' lit sides face it, their far sides keep a fifth.
+        light=Light(direction=(-0.6, 1.0, 0.5), intensity=1.1, ambient=0.2),
     )

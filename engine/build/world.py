@@ -154,7 +154,7 @@ class World:
         self.translucent = None
         if has_over:
             self.translucent = TranslucentRenderer(self.pool, self.appearance, self.framebuffer, self.geometry,
-                                                   keeps_depth=self.depth_layer)
+                                                   keeps_depth=self.depth_layer, light=scene.light)
         self.depth = DepthLayer(self.framebuffer, self.geometry, self.translucent) if self.depth_layer else None
         self.bloom = None
         if scene.bloom is not None:

@@ -57,6 +57,7 @@ class KindLook:
         self.round = self.is_sprite and isinstance(look.shape, str)
         self.reach = support_radius(look.shape) if self.round else 1.4143  # in radii
         self.soft = float(look.soft) if self.is_sprite else 0.0
+        self.lit = self.is_sprite and look.lit
         self.has_soft = self.soft > 0.0
         # Rows in the curve table and layers in the atlas, set by Appearance.
         self.color_row = self.opacity_row = self.size_row = -1

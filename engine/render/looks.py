@@ -65,6 +65,11 @@ class Sprite:
         soft: soft-particle distance [m]: the sprite fades out over this
             depth in front of opaque geometry instead of cutting into it
             (0: a hard cut).
+        lit: shade a translucent (``"over"``) sprite with the scene's
+            :class:`Light`, as the ball of medium it stands for: each pixel's
+            normal is that of the sphere seen through it, and the light wraps
+            past the terminator as it does through smoke (so the side away
+            from the light darkens to the ambient share without a hard edge).
     """
 
     intensity: float = 1.0
@@ -77,6 +82,7 @@ class Sprite:
     opacity_over_life: Curve | None = None
     size_over_life: Curve | None = None
     soft: float = 0.0
+    lit: bool = False
 
     def __post_init__(self):
         _check_common(self)
@@ -85,6 +91,8 @@ class Sprite:
         if self.blend not in BLENDS:
             raise EmberError(f"Sprite.blend must be one of {', '.join(map(repr, BLENDS))}, got {self.blend!r}")
         checks.non_negative("Sprite.soft", self.soft)
+        if checks.boolean("Sprite.lit", self.lit) and self.blend != "over":
+            raise EmberError("Sprite.lit shades translucent sprites (blend='over'); an additive sprite is light")
 
     name = "sprite"
 

@@ -92,6 +92,10 @@ HALF_FROM, QUARTER_FROM = 12.0, 40.0
 DEPTH_SIGMA = 0.15
 #: Relative difference of two layers' mean depths over which their order blends.
 ORDER_BLEND = 0.1
+#: How far the light of a lit sprite wraps past the terminator: diffuse = (n · l + w) / (1 + w), the
+#: wrap lighting games use for scattering media, so a puff's shadow side falls off over 60° more
+#: than a solid's would rather than ending at its silhouette's middle.
+LIGHT_WRAP = 0.5
 
 
 def tile_grid(width: int, height: int) -> tuple[int, int]:
@@ -113,11 +117,14 @@ class TranslucentRenderer:
     """Composites every ``over`` kind into ``framebuffer.over``."""
 
     def __init__(self, pool: ParticlePool, appearance: Appearance, framebuffer: Framebuffer, geometry=None,
-                 keeps_depth: bool = False):
+                 keeps_depth: bool = False, light=None):
         self.pool = pool
         self.appearance = appearance
         self.looks = appearance.looks
         self.over_looks = [(k, look) for k, look in enumerate(self.looks) if look.over]
+        # The scene's light (engine.render.looks.Light) for lit sprites: toward it, its intensity, ambient.
+        self.light = (tuple(light.direction), light.intensity, light.ambient) if light is not None else \
+            ((0.0, 1.0, 0.0), 1.0, 1.0)
         self.framebuffer = framebuffer
         self.raster = Raster(framebuffer.width, framebuffer.height)
         self.geometry = geometry
@@ -327,6 +334,10 @@ class TranslucentRenderer:
         theta = look.angle(i)
         c, s = ti.cos(theta), ti.sin(theta)
         first, second, w = look.frame(i, kind, a)
+        toward = vec3(0.0)  # the light's direction in the sprite's frame: right, up, toward the camera
+        if ti.static(kind.lit):
+            d = vec3(self.light[0])
+            toward = vec3(d.dot(view.right), d.dot(view.up), -d.dot(view.forward))
         factor, row, width, height, _across, _first = self._grid(level)
         x0, x1, y0, y1 = self._pixel_range(centre, reach, level)
         x0, x1 = ti.max(x0, tx * TILE), ti.min(x1, ti.min((tx + 1) * TILE, width) - 1)
@@ -360,7 +371,10 @@ class TranslucentRenderer:
                             else:
                                 seen = self._seen(py, px, z, kind.soft)
                         alpha *= seen
-                        premultiplied = color * texel.xyz * (opacity * seen)
+                        shade = 1.0
+                        if ti.static(kind.lit):
+                            shade = self._shade(offset, toward)
+                        premultiplied = color * texel.xyz * (opacity * seen * shade)
                         # "under": what is already composited lies in front.
                         under = vec4(held.xyz + held.w * premultiplied, held.w * (1.0 - alpha))
                         if ti.static(reduced):
@@ -370,6 +384,16 @@ class TranslucentRenderer:
                             fb.over[py, px] = under
                             if ti.static(self.tracks_depth):
                                 self.over_depth[py, px] += held.w * alpha * z
+
+    @ti.func
+    def _shade(self, offset: vec2, toward: vec3) -> float:
+        """The light on a lit sprite at ``offset`` (from its centre, in radii: x right, y up): the
+        scene's ambient share plus its wrapped diffuse, on the normal of the sphere seen there.
+        ``toward``: the direction to the light in the same frame (z toward the camera)."""
+        _direction, intensity, ambient = ti.static(self.light)
+        n = vec3(offset.x, offset.y, ti.sqrt(ti.max(1.0 - offset.dot(offset), 0.0))).normalized(1e-6)
+        diffuse = ti.max((n.dot(toward) + LIGHT_WRAP) / (1.0 + LIGHT_WRAP), 0.0) * intensity
+        return ambient + (1.0 - ambient) * diffuse
 
     @ti.func
     def _mark_rows(self, y0: ti.i32, y1: ti.i32, x0: ti.i32, x1: ti.i32):
