@@ -85,7 +85,8 @@ def pytest_configure(config):
 #: fill in at the end, where a long file sent out last would leave one worker running it alone. A file
 #: missing here only runs later; nothing depends on the order.
 LONGEST_FIRST = ("test_effects.py", "test_outputs.py", "test_cluster.py", "test_bench.py", "test_integrators.py",
-                 "test_exr.py", "test_determinism.py", "test_interrupt.py", "test_usd.py", "test_atlas.py")
+                 "test_exr.py", "test_determinism.py", "test_docs.py", "test_interrupt.py", "test_usd.py",
+                 "test_atlas.py")
 
 
 def pytest_collection_modifyitems(items):

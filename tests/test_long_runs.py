@@ -41,8 +41,10 @@ def churn(cycles: int, check_every: int) -> None:
         if frame % check_every == 0 or frame >= frames:
             pool.check_invariants()
             stats = world.stats()
-            assert stats["alive"] + int(pool.free_top[None]) == CAPACITY
-            assert stats["spawned"] - stats["died"] == stats["alive"]
+            owned = pool.alive_count()  # the living and the deaths awaiting release
+            assert owned + int(pool.free_top[None]) == CAPACITY
+            assert stats["spawned"] - stats["died"] == owned
+            assert stats["alive"] <= owned
     stats = world.stats()
     assert stats["spawned"] >= cycles and stats["dropped"] > stats["spawned"]
     assert stats["alive"] == 0 and int(pool.free_top[None]) == CAPACITY, "a slot leaked"

@@ -26,13 +26,16 @@ def test_churn_keeps_invariants_and_accounts_for_every_particle():
         world.pool.check_invariants()
         stats = world.stats()
         state = world.pool.state.to_numpy()
-        # Owned slots are the living plus deaths awaiting release: alive + free == capacity.
-        assert stats["alive"] == (state != SlotState.FREE).sum()
-        assert stats["alive"] + int(world.pool.free_top[None]) == world.pool.capacity
-        # Every created particle is alive now or has died and been released.
-        assert stats["spawned"] - stats["died"] == stats["alive"]
+        owned = world.pool.alive_count()
+        # Owned slots are the living plus deaths awaiting release: owned + free == capacity.
+        assert owned == (state != SlotState.FREE).sum()
+        assert owned + int(world.pool.free_top[None]) == world.pool.capacity
+        # Every created particle owns its slot now or has died and been released.
+        assert stats["spawned"] - stats["died"] == owned
+        # The live count leaves out the deaths awaiting release.
+        assert stats["alive"] == (state == SlotState.ALIVE).sum() <= owned
         saw_drops |= stats["dropped"] > 0
-        saw_full |= stats["alive"] == world.pool.capacity
+        saw_full |= owned == world.pool.capacity
     assert saw_drops and saw_full, "the scene must over-subscribe the pool to test anything"
 
 
