@@ -8,7 +8,20 @@ import textwrap
 import pytest
 
 import engine
-from engine import Air, Burst, Camera, Emitter, InCone, ParticleKind, Plane, Scene, SphereCollider, Sprite, Uniform
+from engine import (
+    Air,
+    Burst,
+    Camera,
+    Curve,
+    Emitter,
+    InCone,
+    ParticleKind,
+    Plane,
+    Scene,
+    SphereCollider,
+    Sprite,
+    Uniform,
+)
 from engine.app.cli import main
 from engine.errors import EffectError, EmberError, UnknownParameter
 from engine.scene.params import apply_overrides
@@ -126,6 +139,9 @@ API_BAD_INPUTS = [
     (lambda: ParticleKind("p", lifspan=1.0), "ParticleKind has no parameter 'lifspan'; did you mean 'lifespan'?"),
     (lambda: Emitter("p", rat=10.0), "did you mean 'rate'?"),
     (lambda: ParticleKind("spray", color=(0.7, 0.8)), "spray.color must be three numbers, got 2"),
+    (lambda: ParticleKind("drop", look=Sprite(size_over_life=Curve(((0.0, 1.0), (1.0, 0.0))))),
+     "drop.look.size_over_life runs over the particle's life, but drop has no lifespan: give it one"),
+    (lambda: ParticleKind("drop", look=Sprite(flash=0.2)), "drop.look.flash runs over the particle's life"),
     (lambda: ParticleKind("spray", size=(1.0, 2.0)), "spray.size must be a number, got (1.0, 2.0)"),
     (lambda: ParticleKind("p", intensity=2.0),
      "ParticleKind has no parameter 'intensity'; it belongs to the look: look=Sprite(intensity=...)"),

@@ -129,6 +129,11 @@ class Curve:
         return self.evaluate(np.linspace(0.0, 1.0, TABLE_SIZE + 1)).astype(np.float32)
 
     @property
+    def varies(self) -> bool:
+        """Whether it takes more than one value over life (a single key or equal keys: a constant)."""
+        return len({v for _, v in self.keys}) > 1
+
+    @property
     def lowest(self) -> float:
         """The smallest value the curve takes (monotone cubics stay within their keys)."""
         return min(v for _, v in self.keys)
@@ -153,6 +158,11 @@ class Gradient:
                              f"got {self.interpolation!r}")
         if any(min(v) < 0.0 for _, v in self.keys):
             raise EmberError("Gradient colours must not be negative")
+
+    @property
+    def varies(self) -> bool:
+        """Whether it takes more than one colour over life (a single key or equal keys: a constant)."""
+        return len({tuple(v) for _, v in self.keys}) > 1
 
     def evaluate(self, age) -> np.ndarray:
         """(n, 3) float64 colours at normalised ages (n,)."""

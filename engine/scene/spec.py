@@ -284,6 +284,13 @@ class ParticleKind:
         if len(self.on_age) > MAX_AGE_RULES:
             raise EmberError(f"{self.name}.on_age holds at most {MAX_AGE_RULES} rules, got {len(self.on_age)}")
         check_look(f"{self.name}.look", self.look)
+        if self.lifespan is None:  # a life fraction needs a life: without one these would silently do nothing
+            over_life = [n for n in ("color_over_life", "opacity_over_life", "size_over_life")
+                         if getattr(self.look, n, None) is not None and getattr(self.look, n).varies]
+            over_life += [n for n in ("flash", "shrink") if getattr(self.look, n, 0.0) > 0.0]
+            if over_life:
+                raise EmberError(f"{self.name}.look.{over_life[0]} runs over the particle's life, but "
+                                 f"{self.name} has no lifespan: give it one, e.g. lifespan=2.0 or Uniform(1.5, 2.5)")
         if self.rotation is not None:
             object.__setattr__(self, "rotation", as_distribution(f"{self.name}.rotation", self.rotation, 1))
         if self.spin is not None:
