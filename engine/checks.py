@@ -7,6 +7,8 @@ import difflib
 import functools
 import math
 import numbers
+import os
+import sys
 from typing import Any, Iterable
 
 from engine.errors import EmberError, UnknownParameter
@@ -103,6 +105,21 @@ def scalar_or_vec3(name: str, value: Any) -> float | tuple[float, float, float]:
 def dimension(value: float | tuple) -> int:
     """1 for a number, 3 for a 3-vector."""
     return 1 if isinstance(value, float) else 3
+
+
+#: Module names effect files run under: the presets, and a user's file (engine.app.discovery).
+EFFECT_MODULES = ("effects.", "ember_user_effect_")
+
+
+def made_in_effect() -> str:
+    """Where the effect file being run makes the spec under construction: ``"rain.py, line 12"``,
+    or ``""`` where no effect's code is making it (the engine rebuilding one, a user's script)."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").startswith(EFFECT_MODULES):
+            return f"{os.path.basename(frame.f_code.co_filename)}, line {frame.f_lineno}"
+        frame = frame.f_back
+    return ""
 
 
 def did_you_mean(word: str, candidates: Iterable[str]) -> str:

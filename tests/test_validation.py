@@ -257,10 +257,22 @@ BROKEN_EFFECTS = [
      def scene():
          return 1 / 0
      """, "failed in scene(): ZeroDivisionError: division by zero", "line 4, in scene", "return 1 / 0"),
+    # The Scene finds the unknown kind, but the message names the emitter's own line.
+    ("""
+     '''A broken effect.'''
+     from engine import Emitter, ParticleKind, Scene
+
+     def scene():
+         mist = ParticleKind("mist")
+         lip = Emitter("mists", rate=5.0, name="lip")
+         return Scene(name="mine", description="", kinds=(mist,), emitters=(lip,))
+     """, "failed in scene(): EmberError: emitters.lip (my_effect.py, line 7) refers to unknown particle kind "
+          "'mists'; did you mean 'mist'? known: mist", "line 8, in scene", "return Scene("),
 ]
 
 
-@pytest.mark.parametrize("body, message, where, code_line", BROKEN_EFFECTS, ids=["load", "syntax", "spec", "scene"])
+@pytest.mark.parametrize("body, message, where, code_line", BROKEN_EFFECTS,
+                         ids=["load", "syntax", "spec", "scene", "named line"])
 def test_errors_in_a_user_effect_show_its_own_traceback(body, message, where, code_line, tmp_path, capsys,
                                                        monkeypatch):
     path = write_effect(tmp_path, body)

@@ -112,6 +112,7 @@ class Spawn:
     age: float | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "_made_at", checks.made_in_effect())  # for messages; not a field
         if isinstance(self.count, DISTRIBUTIONS):
             as_distribution("spawn.count", self.count, 1)
             check_lowest("spawn.count", self.count, 0.0, strict=False)
@@ -153,6 +154,7 @@ class Trail:
     inherit_attributes: tuple[str, ...] = ()
 
     def __post_init__(self):
+        object.__setattr__(self, "_made_at", checks.made_in_effect())  # for messages; not a field
         if checks.positive("trail.rate", self.rate) > MAX_RATE:
             raise EmberError(f"trail.rate must be at most {MAX_RATE:g}/s, got {self.rate:g}")
         object.__setattr__(self, "velocity", as_distribution("trail.velocity", self.velocity, 3))
@@ -184,6 +186,7 @@ class Emitter:
     name: str = ""
 
     def __post_init__(self):
+        object.__setattr__(self, "_made_at", checks.made_in_effect())  # for messages; not a field
         if not isinstance(self.shape, SHAPES):
             names = ", ".join(s.__name__ for s in SHAPES)
             raise EmberError(f"emitter shape must be one of {names}, got {self.shape!r}")
@@ -409,11 +412,11 @@ class Scene:
         if len(set(names)) != len(names):
             raise EmberError(f"scene {self.name!r} names a particle kind twice")
         for index, emitter in enumerate(self.emitters):
-            self._check_kind(f"emitters.{emitter.name or index}", emitter.kind)  # as --set names it
+            self._check_kind(f"emitters.{emitter.name or index}", emitter.kind, emitter)  # as --set names it
         own_attributes = {name for k in self.kinds for name in k.attributes}
         for kind in self.kinds:
             for rule in kind.spawn_rules:
-                self._check_kind(f"{kind.name} spawn rule", rule.kind)
+                self._check_kind(f"{kind.name} spawn rule", rule.kind, rule)
                 for name in getattr(rule, "colliders", ()):
                     self._check_contact_collider(kind.name, name)
                 for name in rule.inherit_attributes:
@@ -486,11 +489,14 @@ class Scene:
             return (1 << CONTACT_BITS) - 1
         return sum(1 << k for k, c in enumerate(self.colliders) if c.name in rule.colliders)
 
-    def _check_kind(self, owner: str, name: str) -> None:
+    def _check_kind(self, owner: str, name: str, spec=None) -> None:
+        """Raise unless ``name`` is one of the kinds; ``spec`` (an emitter or rule) says where it was made."""
         known = [k.name for k in self.kinds]
         if name not in known:
             nearest = checks.did_you_mean(name, known) or ";"
-            raise EmberError(f"{owner} refers to unknown particle kind {name!r}{nearest} known: {', '.join(known)}")
+            where = getattr(spec, "_made_at", "")
+            raise EmberError(f"{owner}{f' ({where})' if where else ''} refers to unknown particle kind {name!r}"
+                             f"{nearest} known: {', '.join(known)}")
 
     def kind_index(self, name: str) -> int:
         """Position of the kind called ``name`` in :attr:`kinds`."""
