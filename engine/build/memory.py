@@ -50,7 +50,8 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
     needed = ["position", "velocity", "mass"]
     if len(kinds) > 1:
         needed.append("kind")
-    if any(k.lifespan is not None or k.trails or k.spin is not None or k.on_age for k in kinds):  # go by age
+    if any(k.lifespan is not None or k.trails or k.spin is not None or k.on_age or _keyed_on_age(k)
+           for k in kinds):  # trails, spin, age rules and curves over the age go by age
         needed += ["age", "lifespan"]
     painted = [k for k in visible if not isinstance(k.look, Mesh) or k.look.uses_particle_color]
     constants = dict(zip((k.name for k in kinds), drawn_constants(scene)))
@@ -77,6 +78,12 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
         needed.append("age_events")
     needed += [name for name in extra if name not in needed]
     return {name: CATALOG[name] for name in needed}
+
+
+def _keyed_on_age(kind) -> bool:
+    """Whether a curve of the kind's look is keyed on its age in seconds."""
+    return any(getattr(getattr(kind.look, label, None), "over", None) == "age"
+               for label in ("color_over_life", "opacity_over_life", "size_over_life"))
 
 
 def records_contact(kind) -> bool:

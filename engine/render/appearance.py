@@ -59,8 +59,10 @@ class KindLook:
         self.soft = float(look.soft) if self.is_sprite else 0.0
         self.lit = self.is_sprite and look.lit
         self.has_soft = self.soft > 0.0
-        # Rows in the curve table and layers in the atlas, set by Appearance.
+        # Rows in the curve table and layers in the atlas, set by Appearance; each curve's input,
+        # (what it is keyed on, its first key, 1 / its keys' span) (engine.render.curves.INPUTS).
         self.color_row = self.opacity_row = self.size_row = -1
+        self.color_input = self.opacity_input = self.size_input = ("life", 0.0, 1.0)
         self.has_color_curve = self.has_opacity_curve = self.has_size_curve = False
         self.layer_base, self.layer_count = 0, 1
         flipbook = look.shape if self.is_sprite and isinstance(look.shape, Flipbook) else None
@@ -82,13 +84,15 @@ class Appearance:
             if not kind.visible:
                 continue
             look = kind.look
-            for label, attr in (("color_over_life", "color_row"), ("opacity_over_life", "opacity_row"),
-                                ("size_over_life", "size_row")):
+            for label, attr in (("color_over_life", "color"), ("opacity_over_life", "opacity"),
+                                ("size_over_life", "size")):
                 curve = getattr(look, label, None)
                 if curve is not None:
                     table = curve.table()
                     rows.append(table if table.ndim == 2 else np.repeat(table[:, None], 3, axis=1))
-                    setattr(kind, attr, len(rows) - 1)
+                    setattr(kind, f"{attr}_row", len(rows) - 1)
+                    low, high = curve.span
+                    setattr(kind, f"{attr}_input", (curve.over, float(low), 1.0 / (high - low)))
             kind.has_color_curve = kind.color_row >= 0
             kind.has_opacity_curve = kind.opacity_row >= 0
             kind.has_size_curve = kind.size_row >= 0
@@ -117,6 +121,20 @@ class Appearance:
         return a
 
     @ti.func
+    def _curve(self, i: ti.i32, row: ti.template(), keyed: ti.template(), a: float) -> vec3:
+        """Particle ``i``'s value of curve ``row``, keyed on ``keyed`` = (input, first key, 1 / span):
+        the life fraction ``a``, or its age, speed or height."""
+        over, low, inv_span = ti.static(keyed)
+        u = a
+        if ti.static(over == "age"):
+            u = (self.pool.age[i] - low) * inv_span
+        elif ti.static(over == "speed"):
+            u = (self.pool.velocity[i].norm() - low) * inv_span
+        elif ti.static(over == "height"):
+            u = (self.pool.position[i].y - low) * inv_span
+        return self._table(row, ti.math.clamp(u, 0.0, 1.0))
+
+    @ti.func
     def _table(self, row: ti.template(), a: float) -> vec3:
         u = a * TABLE_SIZE
         k = ti.min(ti.i32(u), TABLE_SIZE - 1)
@@ -132,7 +150,7 @@ class Appearance:
         else:
             color = self.pool.color[i]
         if ti.static(kind.has_color_curve):
-            color *= self._table(kind.color_row, a)
+            color *= self._curve(i, kind.color_row, kind.color_input, a)
         if ti.static(kind.look.flash > 0.0):
             hot = ti.max(0.0, 1.0 - a / kind.look.flash)
             color = color + (vec3(ti.max(color.max(), 1.0)) - color) * hot * hot
@@ -140,7 +158,7 @@ class Appearance:
         if ti.static(kind.look.fade > 0.0):
             opacity = ti.pow(1.0 - a, kind.look.fade)
         if ti.static(kind.has_opacity_curve):
-            opacity *= self._table(kind.opacity_row, a).x
+            opacity *= self._curve(i, kind.opacity_row, kind.opacity_input, a).x
         return color * kind.look.intensity, opacity
 
     @ti.func
@@ -154,7 +172,7 @@ class Appearance:
         if ti.static(kind.is_sprite):
             size *= 1.0 - kind.look.shrink * a
         if ti.static(kind.has_size_curve):
-            size *= self._table(kind.size_row, a).x
+            size *= self._curve(i, kind.size_row, kind.size_input, a).x
         return size
 
     @ti.func

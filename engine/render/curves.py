@@ -1,4 +1,4 @@
-"""Over-life curves: a value keyed against a particle's normalised age.
+"""Curves: a value keyed against a particle's normalised age, or its age, speed or height.
 
 Artists shape a particle's colour, opacity and size over its life with a few
 keys, as in the gradient and curve editors of Unity's VFX Graph or Unreal's
@@ -8,10 +8,15 @@ segments) or ``"smooth"`` (a monotone cubic through the keys: Fritsch and
 Carlson 1980, "Monotone piecewise cubic interpolation", so it never
 overshoots a key and an opacity keyed in [0, 1] stays in it).
 
-At build time a curve is baked into :data:`TABLE_SIZE` + 1 samples over age
-[0, 1]; kernels read the table with linear interpolation (the renderer's
-:class:`engine.render.looks` consumers). :meth:`Curve.evaluate` is the same
-function on the host, for tests and plots.
+A curve's ``over`` names what its keys are keyed on (:data:`INPUTS`): the
+normalised age ``"life"`` (keys in [0, 1], the default), the age in seconds
+``"age"``, the speed ``"speed"`` [m/s] or the height ``"height"`` (world y,
+[m]); beyond its first and last key a curve holds their values.
+
+At build time a curve is baked into :data:`TABLE_SIZE` + 1 samples from its
+first key to its last ([0, 1] over life); kernels read the table with linear
+interpolation (the renderer's :class:`engine.render.looks` consumers).
+:meth:`Curve.evaluate` is the same function on the host, for tests and plots.
 """
 
 from __future__ import annotations
@@ -29,9 +34,17 @@ from engine.errors import EmberError
 TABLE_SIZE = 256
 
 INTERPOLATIONS = ("linear", "smooth")
+#: What a curve may be keyed on, with the unit of its keys.
+INPUTS = {"life": "normalised age, 0 to 1", "age": "s", "speed": "m/s", "height": "m, world y"}
 
 
-def _keys(owner: str, keys, dim: int) -> tuple:
+def _check_over(owner: str, over: str) -> None:
+    if over not in INPUTS:
+        raise EmberError(f"{owner}.over must be one of {', '.join(INPUTS)}, got {over!r}"
+                         f"{checks.did_you_mean(str(over), INPUTS)}")
+
+
+def _keys(owner: str, keys, dim: int, over: str = "life") -> tuple:
     if isinstance(keys, (int, float)):
         keys = ((0.0, keys),)
     try:
@@ -42,7 +55,10 @@ def _keys(owner: str, keys, dim: int) -> tuple:
         raise EmberError(f"{owner} needs at least one key")
     out = []
     for t, value in pairs:
-        checks.unit_interval(f"{owner} key age", t)
+        if over == "life":
+            checks.unit_interval(f"{owner} key age", t)
+        else:
+            checks.finite(f"{owner} key {over}", t)
         if dim == 1:
             out.append((t, checks.finite(f"{owner} key value", value)))
         else:
@@ -51,6 +67,13 @@ def _keys(owner: str, keys, dim: int) -> tuple:
     if any(b <= a for a, b in zip(ages, ages[1:])):
         raise EmberError(f"{owner} key ages must increase strictly, got {ages}")
     return tuple(out)
+
+
+def _span(keys: tuple, over: str) -> tuple[float, float]:
+    if over == "life":
+        return 0.0, 1.0
+    first, last = keys[0][0], keys[-1][0]
+    return (first, last) if last > first else (first, first + 1.0)  # one key: a constant anyway
 
 
 def _monotone_slopes(t: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -77,10 +100,10 @@ def _monotone_slopes(t: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _evaluate(keys: tuple, interpolation: str, age: np.ndarray) -> np.ndarray:
-    """Values at ``age`` (n,) in [0, 1]: (n,) or (n, 3); constant beyond the end keys."""
+    """Values at ``age`` (n,), in the keys' units: (n,) or (n, 3); constant beyond the end keys."""
     t = np.array([k for k, _ in keys], dtype=np.float64)
     y = np.array([v for _, v in keys], dtype=np.float64).reshape(len(keys), -1)
-    a = np.clip(np.asarray(age, dtype=np.float64), 0.0, 1.0)
+    a = np.asarray(age, dtype=np.float64)
     if len(keys) == 1:
         out = np.repeat(y, len(a), axis=0)
     elif interpolation == "linear":
@@ -105,7 +128,8 @@ def _evaluate(keys: tuple, interpolation: str, age: np.ndarray) -> np.ndarray:
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Curve:
-    """A scalar over normalised age: ``keys`` = ((age, value), ...), ages in [0, 1].
+    """A scalar over normalised age: ``keys`` = ((age, value), ...), ages in [0, 1]; or over the
+    age [s], speed [m/s] or height [m] with ``over`` (:data:`INPUTS`).
 
     Before the first key and after the last the value holds. A single number
     is a constant curve.
@@ -113,9 +137,11 @@ class Curve:
 
     keys: tuple = ((0.0, 1.0), (1.0, 1.0))
     interpolation: str = "smooth"
+    over: str = "life"
 
     def __post_init__(self):
-        object.__setattr__(self, "keys", _keys("Curve", self.keys, 1))
+        _check_over("Curve", self.over)
+        object.__setattr__(self, "keys", _keys("Curve", self.keys, 1, self.over))
         if self.interpolation not in INTERPOLATIONS:
             raise EmberError(f"Curve.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
                              f"got {self.interpolation!r}")
@@ -125,8 +151,13 @@ class Curve:
         return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
 
     def table(self) -> np.ndarray:
-        """(TABLE_SIZE + 1,) float32 samples over age 0..1."""
-        return self.evaluate(np.linspace(0.0, 1.0, TABLE_SIZE + 1)).astype(np.float32)
+        """(TABLE_SIZE + 1,) float32 samples over :attr:`span`."""
+        return self.evaluate(np.linspace(*self.span, TABLE_SIZE + 1)).astype(np.float32)
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The input range its table samples: [0, 1] over life, else from the first key to the last."""
+        return _span(self.keys, self.over)
 
     @property
     def varies(self) -> bool:
@@ -142,7 +173,8 @@ class Curve:
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Gradient:
-    """A linear-RGB colour over normalised age: ``keys`` = ((age, (r, g, b)), ...).
+    """A linear-RGB colour over normalised age: ``keys`` = ((age, (r, g, b)), ...); or over the age,
+    speed or height with ``over``, as a :class:`Curve`.
 
     Multiplies the particle's own colour (leave that white to take the
     gradient's colours as they are). Values may exceed 1 (HDR).
@@ -150,9 +182,11 @@ class Gradient:
 
     keys: tuple = ((0.0, (1.0, 1.0, 1.0)), (1.0, (1.0, 1.0, 1.0)))
     interpolation: str = "smooth"
+    over: str = "life"
 
     def __post_init__(self):
-        object.__setattr__(self, "keys", _keys("Gradient", self.keys, 3))
+        _check_over("Gradient", self.over)
+        object.__setattr__(self, "keys", _keys("Gradient", self.keys, 3, self.over))
         if self.interpolation not in INTERPOLATIONS:
             raise EmberError(f"Gradient.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
                              f"got {self.interpolation!r}")
@@ -169,5 +203,10 @@ class Gradient:
         return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
 
     def table(self) -> np.ndarray:
-        """(TABLE_SIZE + 1, 3) float32 samples over age 0..1."""
-        return self.evaluate(np.linspace(0.0, 1.0, TABLE_SIZE + 1)).astype(np.float32)
+        """(TABLE_SIZE + 1, 3) float32 samples over :attr:`span`."""
+        return self.evaluate(np.linspace(*self.span, TABLE_SIZE + 1)).astype(np.float32)
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """As :attr:`Curve.span`."""
+        return _span(self.keys, self.over)

@@ -289,7 +289,8 @@ class ParticleKind:
         check_look(f"{self.name}.look", self.look)
         if self.lifespan is None:  # a life fraction needs a life: without one these would silently do nothing
             over_life = [n for n in ("color_over_life", "opacity_over_life", "size_over_life")
-                         if getattr(self.look, n, None) is not None and getattr(self.look, n).varies]
+                         if getattr(self.look, n, None) is not None and getattr(self.look, n).varies
+                         and getattr(self.look, n).over == "life"]
             over_life += [n for n in ("flash", "shrink") if getattr(self.look, n, 0.0) > 0.0]
             if over_life:
                 raise EmberError(f"{self.name}.look.{over_life[0]} runs over the particle's life, but "
