@@ -28,6 +28,7 @@ import inspect
 
 import taichi as ti
 
+from engine.app import runtime
 from engine.build import checkpoint
 from engine.build.world import World, build
 from engine.scene.params import scene_digest
@@ -43,7 +44,8 @@ def world_for(scene: Scene, width: int, height: int, seed: int | None = None, **
     and whether it was built for this call (``False``: the resident world, rewound).
 
     Start Taichi (:func:`engine.app.runtime.init`) first: a world is resident in the program that
-    built it, and a new program builds anew.
+    built it, and a new program builds anew. A build starts a new program
+    (:func:`engine.app.runtime.restart`): worlds built before in this process are gone.
     """
     given = inspect.signature(build).bind(scene, width, height, seed, **options)
     given.apply_defaults()  # a default named or left out is the same build
@@ -54,8 +56,13 @@ def world_for(scene: Scene, width: int, height: int, seed: int | None = None, **
         checkpoint.restore_bytes(world, _resident["start"], "as built")
         world.clock = StageClock()
         return world, False
-    _resident.clear()  # before building: the old world's memory goes first
+    _resident.clear()
+    # A new program for a new build, as a process that builds once has: its fields' ids, and so its
+    # kernels' cache keys, do not depend on what this process built before (a split render's
+    # worker takes chunks and wedge variants in whatever order they come).
+    runtime.restart()
     world = build(scene, width, height, seed=seed, **options)
+    program = ti.lang.impl.get_runtime().prog
     _resident.update(key=key, program=program, world=world, start=checkpoint.to_bytes(world))
     return world, True
 

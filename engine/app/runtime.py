@@ -97,7 +97,24 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
     if program is not None and not kernel_profiler and _running.get("program") is program \
             and _running.get("settings") == settings:
         return ti.lang.impl.current_cfg().arch.name  # the running program, and the worlds built on it
-    ti.init(arch=chosen, **options)
-    taichi_frontend.lighten(full_positions=debug)
-    _running.update(program=ti.lang.impl.get_runtime().prog, settings=settings)
+    _start(chosen, options, debug)
+    _running.update(settings=settings)
     return ti.lang.impl.current_cfg().arch.name
+
+
+def _start(arch, options: dict, debug: bool) -> None:
+    ti.init(arch=arch, **options)
+    taichi_frontend.lighten(full_positions=debug)
+    _running.update(program=ti.lang.impl.get_runtime().prog, start=(arch, options, debug))
+
+
+def restart() -> None:
+    """A new Taichi program with the settings :func:`init` started the running one with.
+
+    Its fields are numbered from zero again, so the kernels a build compiles get the same
+    offline-cache keys whatever the process built before (the keys hold the fields' ids). Every
+    world built before is gone with the old program.
+    """
+    if "start" not in _running:
+        raise EmberError("Taichi is not started: call engine.init first")
+    _start(*_running["start"])
