@@ -6,11 +6,13 @@ cached machine code is loaded and linked (a fountain at 96x54: about 4
 CPU-s before its first frame). Rewinding a built one costs milliseconds.
 Jobs run one after another in one process often build the same thing: the
 chunks of a split render in a worker, renders driven from Python or a
-notebook (``engine.app.cli.main``, ``engine.frames``), a test file. Each
-asks :func:`world_for`: the same scene (by its digest), image size, seed
-and build options, on the same Taichi program, get the resident world
-back, rewound to its state as built; anything else is built anew and
-becomes resident. One world is kept, so the memory held is one job's.
+notebook (``engine.app.cli.main``), a test file. Each asks
+:func:`world_for`: the same scene (by its digest), image size, seed and
+build options, on the same Taichi program, get the resident world back,
+rewound to its state as built; anything else is built anew, in a new
+Taichi program, and becomes resident. One world is kept, so the memory
+held is one job's. ``engine.frames`` builds its own world each call: its
+frames are a generator, and two of them may be read in turn.
 
 Rewinding restores the simulation state, the state a checkpoint holds
 (:meth:`engine.build.world.World.state`, the time and the frame), and
