@@ -61,8 +61,10 @@ def world_for(scene: Scene, width: int, height: int, seed: int | None = None, **
     _resident.clear()
     # A new program for a new build, as a process that builds once has: its fields' ids, and so its
     # kernels' cache keys, do not depend on what this process built before (a split render's
-    # worker takes chunks and wedge variants in whatever order they come).
-    runtime.restart()
+    # worker takes chunks and wedge variants in whatever order they come). A program no field
+    # tree was built on yet (destroyed ones still count) is as new: no second start-up (0.14 s).
+    if program is None or program.get_snode_tree_size() > 0:
+        runtime.restart()
     world = build(scene, width, height, seed=seed, **options)
     program = ti.lang.impl.get_runtime().prog
     _resident.update(key=key, program=program, world=world, start=checkpoint.to_bytes(world))
