@@ -198,32 +198,36 @@ class World:
         counters = iter(self.pool.trail_emitted)
         rules_by_kind = []
         for kind in self.scene.kinds:
-            rules = []
             groups = (("death", kind.on_death), ("contact", kind.on_contact), ("age", kind.on_age),
                       ("trail", kind.trails))
-            for trigger, group in groups:
-                for order, rule in enumerate(group):
-                    velocity = rule.velocity.sampler(3, streams, f"{kind.name} {trigger} velocity")
-                    passed_on = {"inherit_color": rule.inherit_color, "size_scale": rule.inherit_size,
-                                 "inherited": tuple(self.pool.custom[n] for n in rule.inherit_attributes)}
-                    if trigger == "trail":
-                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
-                                          rule.inherit, rate=rule.rate, emitted=next(counters),
-                                          stream=streams.take(1), **passed_on)
-                    else:
-                        drawn = rule.fixed_count is None
-                        child = ChildRule(trigger, initializers[self.scene.kind_index(rule.kind)], velocity,
-                                          rule.inherit, count=0 if drawn else rule.fixed_count,
-                                          sample_count=rule.count.sampler(1, streams, f"{kind.name} {trigger} count")
-                                          if drawn else None, probability=rule.probability,
-                                          stream=streams.take(1) if rule.probability < 1.0 else 0, **passed_on)
-                        if trigger == "contact":
-                            child.contact_mask = self.scene.contact_mask(rule)
-                        elif trigger == "age":
-                            child.age, child.age_bit = rule.age, 1 << order
-                    rules.append(child)
-            rules_by_kind.append(rules)
+            rules_by_kind.append([self._child_rule(kind, trigger, order, rule, streams, initializers, counters)
+                                  for trigger, group in groups for order, rule in enumerate(group)])
         return rules_by_kind
+
+    def _child_rule(self, kind, trigger: str, order: int, rule, streams: StreamAllocator, initializers: list,
+                    counters) -> ChildRule:
+        """The compiled ``rule`` (a Spawn or Trail of ``kind``), the ``order``-th of its ``trigger``.
+
+        Its random streams are taken in a fixed order (velocity; then a trail's positions, or a drawn
+        count and a probability where the rule has them), so a scene's draws never move.
+        """
+        label = f"{kind.name} {trigger}"
+        common = {"trigger": trigger, "initialize": initializers[self.scene.kind_index(rule.kind)],
+                  "sample_velocity": rule.velocity.sampler(3, streams, f"{label} velocity"),
+                  "inherit": rule.inherit, "inherit_color": rule.inherit_color, "size_scale": rule.inherit_size,
+                  "inherited": tuple(self.pool.custom[n] for n in rule.inherit_attributes)}
+        if trigger == "trail":
+            return ChildRule(**common, rate=rule.rate, emitted=next(counters), stream=streams.take(1))
+        drawn = rule.fixed_count is None
+        extra = {}
+        if trigger == "contact":
+            extra["contact_mask"] = self.scene.contact_mask(rule)
+        elif trigger == "age":
+            extra.update(age=rule.age, age_bit=1 << order)
+        return ChildRule(**common, count=0 if drawn else rule.fixed_count,
+                         sample_count=rule.count.sampler(1, streams, f"{label} count") if drawn else None,
+                         probability=rule.probability, stream=streams.take(1) if rule.probability < 1.0 else 0,
+                         **extra)
 
     def _field_terms(self) -> list:
         terms = [self.scene.gravity.term()] if self.scene.gravity.active else []
