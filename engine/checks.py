@@ -63,6 +63,17 @@ def count(name: str, value: Any, minimum: int = 0, maximum: int | None = None) -
     return value
 
 
+def names(name: str, value: Any, what: str) -> tuple[str, ...]:
+    """A tuple of strings (``what``: what they name, for the message); one bare string is refused."""
+    try:
+        items = tuple(value) if not isinstance(value, str) else None
+    except TypeError:
+        items = None
+    if items is None or not all(isinstance(n, str) for n in items):
+        raise EmberError(f"{name} must be {what} names, got {value!r}")
+    return items
+
+
 def is_seed(value: Any) -> bool:
     """Whether ``value`` is an integer in [0, :data:`MAX_SEED`] (a bool is not)."""
     return not isinstance(value, bool) and isinstance(value, numbers.Integral) and 0 <= value <= MAX_SEED

@@ -114,6 +114,7 @@ def test_a_contact_rule_fires_for_the_colliders_it_names_and_an_age_rule_once():
     (lambda: Spawn("p", Uniform(-2.0, 1.0)), "spawn.count must be >= 0"),
     (lambda: Spawn("p", 1, inherit_size=-1.0), "spawn.inherit_size must be >= 0"),
     (lambda: Spawn("p", 1, inherit_attributes="heat"), "spawn.inherit_attributes must be attribute names"),
+    (lambda: Spawn("p", 1, colliders=5), "spawn.colliders must be collider names, got 5"),
     (lambda: Scene(name="s", description="", emitters=(),
                    kinds=(ParticleKind("p", attributes={"heat": 1.0},
                                        on_death=(Spawn("p", 1, inherit_attributes=("haet",)),)),)),

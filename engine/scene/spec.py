@@ -69,10 +69,8 @@ def _check_inheritance(owner: str, rule) -> None:
     checks.boolean(f"{owner}.inherit_color", rule.inherit_color)
     if rule.inherit_size is not None:
         checks.non_negative(f"{owner}.inherit_size", rule.inherit_size)
-    names = rule.inherit_attributes
-    if isinstance(names, str) or not all(isinstance(n, str) for n in tuple(names)):
-        raise EmberError(f"{owner}.inherit_attributes must be attribute names, got {names!r}")
-    object.__setattr__(rule, "inherit_attributes", tuple(names))
+    object.__setattr__(rule, "inherit_attributes",
+                       checks.names(f"{owner}.inherit_attributes", rule.inherit_attributes, "attribute"))
 
 
 @checks.suggest_keywords
@@ -122,9 +120,7 @@ class Spawn:
         checks.finite("spawn.inherit", self.inherit)
         checks.unit_interval("spawn.probability", self.probability)
         _check_inheritance("spawn", self)
-        if isinstance(self.colliders, str) or not all(isinstance(n, str) for n in tuple(self.colliders)):
-            raise EmberError(f"spawn.colliders must be collider names, got {self.colliders!r}")
-        object.__setattr__(self, "colliders", tuple(self.colliders))
+        object.__setattr__(self, "colliders", checks.names("spawn.colliders", self.colliders, "collider"))
         if self.age is not None:
             checks.non_negative("spawn.age", self.age)
 
