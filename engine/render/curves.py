@@ -38,12 +38,6 @@ INTERPOLATIONS = ("linear", "smooth")
 INPUTS = {"life": "normalised age, 0 to 1", "age": "s", "speed": "m/s", "height": "m, world y"}
 
 
-def _check_over(owner: str, over: str) -> None:
-    if over not in INPUTS:
-        raise EmberError(f"{owner}.over must be one of {', '.join(INPUTS)}, got {over!r}"
-                         f"{checks.did_you_mean(str(over), INPUTS)}")
-
-
 def _keys(owner: str, keys, dim: int, over: str = "life") -> tuple:
     if isinstance(keys, (int, float)):
         keys = ((0.0, keys),)
@@ -125,9 +119,45 @@ def _evaluate(keys: tuple, interpolation: str, age: np.ndarray) -> np.ndarray:
     return out[:, 0] if y.shape[1] == 1 else out
 
 
+class _Keyed:
+    """What a :class:`Curve` and a :class:`Gradient` share: their keys read on the host and baked."""
+
+    keys: tuple
+    interpolation: str
+    over: str
+
+    def _check(self, owner: str, dim: int) -> None:
+        """Check ``over`` and ``interpolation`` and normalise the keys (``dim`` numbers a value)."""
+        if self.over not in INPUTS:
+            raise EmberError(f"{owner}.over must be one of {', '.join(INPUTS)}, got {self.over!r}"
+                             f"{checks.did_you_mean(str(self.over), INPUTS)}")
+        object.__setattr__(self, "keys", _keys(owner, self.keys, dim, self.over))
+        if self.interpolation not in INTERPOLATIONS:
+            raise EmberError(f"{owner}.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
+                             f"got {self.interpolation!r}")
+
+    def evaluate(self, at) -> np.ndarray:
+        """Values at inputs ``at`` (n,) in the keys' units: (n,) float64 for a curve, (n, 3) for a gradient."""
+        return _evaluate(self.keys, self.interpolation, np.atleast_1d(at))
+
+    def table(self) -> np.ndarray:
+        """:data:`TABLE_SIZE` + 1 float32 samples over :attr:`span`: (257,) or (257, 3)."""
+        return self.evaluate(np.linspace(*self.span, TABLE_SIZE + 1)).astype(np.float32)
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The input range its table samples: [0, 1] over life, else from the first key to the last."""
+        return _span(self.keys, self.over)
+
+    @property
+    def varies(self) -> bool:
+        """Whether it takes more than one value (a single key or equal keys: a constant)."""
+        return len({v for _, v in self.keys}) > 1
+
+
 @checks.suggest_keywords
 @dataclass(frozen=True)
-class Curve:
+class Curve(_Keyed):
     """A scalar over normalised age: ``keys`` = ((age, value), ...), ages in [0, 1]; or over the
     age [s], speed [m/s] or height [m] with ``over`` (:data:`INPUTS`).
 
@@ -140,29 +170,7 @@ class Curve:
     over: str = "life"
 
     def __post_init__(self):
-        _check_over("Curve", self.over)
-        object.__setattr__(self, "keys", _keys("Curve", self.keys, 1, self.over))
-        if self.interpolation not in INTERPOLATIONS:
-            raise EmberError(f"Curve.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
-                             f"got {self.interpolation!r}")
-
-    def evaluate(self, age) -> np.ndarray:
-        """(n,) float64 values at normalised ages (n,)."""
-        return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
-
-    def table(self) -> np.ndarray:
-        """(TABLE_SIZE + 1,) float32 samples over :attr:`span`."""
-        return self.evaluate(np.linspace(*self.span, TABLE_SIZE + 1)).astype(np.float32)
-
-    @property
-    def span(self) -> tuple[float, float]:
-        """The input range its table samples: [0, 1] over life, else from the first key to the last."""
-        return _span(self.keys, self.over)
-
-    @property
-    def varies(self) -> bool:
-        """Whether it takes more than one value over life (a single key or equal keys: a constant)."""
-        return len({v for _, v in self.keys}) > 1
+        self._check("Curve", 1)
 
     @property
     def lowest(self) -> float:
@@ -172,7 +180,7 @@ class Curve:
 
 @checks.suggest_keywords
 @dataclass(frozen=True)
-class Gradient:
+class Gradient(_Keyed):
     """A linear-RGB colour over normalised age: ``keys`` = ((age, (r, g, b)), ...); or over the age,
     speed or height with ``over``, as a :class:`Curve`.
 
@@ -185,28 +193,6 @@ class Gradient:
     over: str = "life"
 
     def __post_init__(self):
-        _check_over("Gradient", self.over)
-        object.__setattr__(self, "keys", _keys("Gradient", self.keys, 3, self.over))
-        if self.interpolation not in INTERPOLATIONS:
-            raise EmberError(f"Gradient.interpolation must be one of {', '.join(INTERPOLATIONS)}, "
-                             f"got {self.interpolation!r}")
+        self._check("Gradient", 3)
         if any(min(v) < 0.0 for _, v in self.keys):
             raise EmberError("Gradient colours must not be negative")
-
-    @property
-    def varies(self) -> bool:
-        """Whether it takes more than one colour over life (a single key or equal keys: a constant)."""
-        return len({tuple(v) for _, v in self.keys}) > 1
-
-    def evaluate(self, age) -> np.ndarray:
-        """(n, 3) float64 colours at normalised ages (n,)."""
-        return _evaluate(self.keys, self.interpolation, np.atleast_1d(age))
-
-    def table(self) -> np.ndarray:
-        """(TABLE_SIZE + 1, 3) float32 samples over :attr:`span`."""
-        return self.evaluate(np.linspace(*self.span, TABLE_SIZE + 1)).astype(np.float32)
-
-    @property
-    def span(self) -> tuple[float, float]:
-        """As :attr:`Curve.span`."""
-        return _span(self.keys, self.over)
