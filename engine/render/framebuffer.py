@@ -27,6 +27,7 @@ import taichi as ti
 from engine.render.view import View
 from engine.sim import fields
 from engine.sim.rng import mix32
+from engine.sim.schedule import dealt_range, dealt_row
 from engine.sim.timing import NO_CLOCK, StageClock
 
 vec3 = ti.math.vec3
@@ -309,7 +310,12 @@ class Framebuffer:
     @ti.kernel
     def _resolve(self, bottom: vec3, top: vec3, exposure: float, transparent: ti.i32, still: ti.i32,
                  image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
-        for y, s in ti.ndrange(self.height, self.spans):  # spans in parallel, each span's pixels in order
+        # Rows dealt to the threads (engine.sim.schedule), each row's spans in order: the busy
+        # spans gather where the effect is.
+        for k in range(ti.static(dealt_range(self.height, self.spans))):
+            y, s = dealt_row(k, self.height, self.spans)
+            if y < 0:
+                continue
             begin, end = s * SPAN, ti.min(s * SPAN + SPAN, self.width)
             lit = self.span_lit(y, s)
             # A span that neither additive light nor a translucent sprite

@@ -44,6 +44,7 @@ from engine.render.looks import Mesh, Surface, Tube
 from engine.render.view import NEAR, Raster, View, project, sample_ray
 from engine.sim import fields
 from engine.sim.pool import ParticlePool, SlotState
+from engine.sim.schedule import dealt_range, dealt_row
 from engine.sim.springs.topology import adjacency
 from engine.sim.timing import NO_CLOCK, StageClock
 
@@ -526,7 +527,12 @@ class GeometryRenderer:
         holds only such pixels, and is passed over without reading it.
         """
         fb = self.framebuffer
-        for y, span in ti.ndrange(fb.height, fb.spans):  # spans in parallel, each span's pixels in order
+        # Rows dealt to the threads (engine.sim.schedule), each row's spans in order: the covered
+        # spans gather where the objects are.
+        for k in range(ti.static(dealt_range(fb.height, fb.spans))):
+            y, span = dealt_row(k, fb.height, fb.spans)
+            if y < 0:
+                continue
             busy = 1
             if ti.static(self.caches_floor and not self.counts_shading):
                 reached, reached_before = self.raster_marks[y, span], self.raster_marks_before[y, span]

@@ -22,6 +22,7 @@ from engine.render.framebuffer import Framebuffer
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
+from engine.sim.schedule import dealt, dealt_range
 
 vec3 = ti.math.vec3
 vec2 = ti.math.vec2
@@ -223,7 +224,10 @@ class SpriteRenderer:
     def _draw(self, view: View):
         """Accumulate every living, born, visible particle."""
         p = self.pool
-        for i in range(p.capacity):
+        for k in range(ti.static(dealt_range(p.capacity))):  # slots dealt: the living gather low
+            i = dealt(k, p.capacity)
+            if i < 0:
+                continue
             if p.state[i] == SlotState.ALIVE:
                 born = True
                 if ti.static(p.has_age):

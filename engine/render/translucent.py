@@ -69,6 +69,7 @@ from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
+from engine.sim.schedule import dealt, dealt_range, dealt_row
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
@@ -563,7 +564,7 @@ class TranslucentRenderer:
     @ti.kernel
     def _draw(self, view: View):
         p = self.pool
-        tiles = self.tile_total
+        tiles = ti.static(self.tile_total)
         if ti.static(self.reduces):
             for qy, qx in ti.ndrange(self.levels[1][3], self.levels[1][2]):
                 self._prepare_half(qy, qx)
@@ -598,8 +599,12 @@ class TranslucentRenderer:
                             self.entries[e] = key
                         else:
                             ti.atomic_add(self.dropped[None], 1)
-        # 4. Per tile of every layer: sort nearest first, then composite.
-        for t in range(tiles):
+        # 4. Per tile of every layer: sort nearest first, then composite. The tiles are dealt to
+        # the threads (engine.sim.schedule): a smoke column's tiles hold most of the work.
+        for k in range(ti.static(dealt_range(tiles))):
+            t = dealt(k, tiles)
+            if t < 0:
+                continue
             start = ti.min(self.tile_start[t], self.entry_count)
             end = ti.min(self.tile_start[t + 1], self.entry_count)
             n = end - start
@@ -635,8 +640,13 @@ class TranslucentRenderer:
                     # below, the store cost it 5 ms a 1280x720 smoke frame on one thread.
                     self._mark_rows(ty * TILE, ti.min(ty * TILE + TILE, self.framebuffer.height),
                                     tx * TILE, ti.min(tx * TILE + TILE, self.framebuffer.width) - 1)
-            for y, x in ti.ndrange(self.framebuffer.height, self.framebuffer.width):
-                if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
-                    self._join_reduced(y, x)
-                elif ti.static(not self.keeps_depth):
-                    self.over_depth[y, x] = 0.0
+            fb = self.framebuffer
+            for k in range(ti.static(dealt_range(fb.height, fb.spans))):  # rows dealt to the threads, as the tiles
+                y, span = dealt_row(k, fb.height, fb.spans)
+                if y < 0:
+                    continue
+                for x in range(span * SPAN, ti.min(span * SPAN + SPAN, fb.width)):
+                    if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
+                        self._join_reduced(y, x)
+                    elif ti.static(not self.keeps_depth):
+                        self.over_depth[y, x] = 0.0

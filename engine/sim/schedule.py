@@ -1,0 +1,99 @@
+"""Dealing a parallel loop's work evenly to the CPU's threads.
+
+Taichi's CPU backend splits a top-level ``for`` loop's range into as many
+contiguous parts as it has threads, one part a thread. A loop whose work
+is uneven along its range then runs on one thread: the tiles where a
+smoke column stands, the rows of an image a cloud covers, the low slots of
+a pool where the living particles are. Measured on the 2-core machine, a
+loop of 1,220 items whose first third held the work took 0.27 s with two
+threads and with one; with its items dealt, 0.14 s.
+
+:func:`dealt` maps a loop's k-th iteration to the item it works on so that
+any contiguous run of iterations visits every part of the range alike: the
+items are cut into ``LANES`` equal segments, and the j-th item iteration
+works on row j // ``LANES`` of segment j % ``LANES`` (a transpose). Taichi
+hands the threads tasks of at least 512 consecutive iterations, so a loop
+over few items gives each item several iterations, all but one empty
+(:data:`MIN_ITERATIONS`): every task then holds items from as many segments
+as it holds items (all of them where it holds 64 or more), and there are
+enough tasks for the threads to share them out as they finish.
+
+Each item is worked on by the same code whatever its iteration, so what a
+loop writes does not change, only which thread writes it: frames stay bit
+for bit the same for any thread count. Consecutive iterations of one thread
+land far apart, so an item should be work that lies together in memory: a
+pool slot (whose attributes a task reads 64 segments at a time), a tile, or
+an image row of spans (:func:`dealt_row`; dealing the 32-pixel spans singly
+made a tornado frame's shade and resolve, where every span is busy, twice as
+slow as dealing their rows). On a GPU, where every item has a thread of its
+own, nothing is dealt: the maps are the identity.
+"""
+
+import taichi as ti
+
+#: Segments a dealt range is cut into (see above): work confined to 1/64 of the range still goes
+#: to two threads alike.
+LANES = 64
+#: Iterations a dealt loop has at least. Taichi runs a CPU loop as tasks of at least 512
+#: consecutive iterations that the threads take in turn, so a loop of 512 iterations or fewer
+#: runs on one thread whatever its work (measured: 64 to 512 heavy iterations took the same
+#: time with two threads as with one, 1,024 half of it). A dealt loop over fewer items than this
+#: gives each item several iterations, all but one empty (a few nanoseconds each), so that its
+#: tasks number 32 or more.
+MIN_ITERATIONS = 1 << 14
+
+
+def deals() -> bool:
+    """Whether loops are dealt: on the CPU backends of the running Taichi program."""
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+def _stride(count: int, columns: int = 1) -> int:
+    """Iterations per item of a dealt loop over ``count`` items of ``columns`` iterations each."""
+    return max(1, -(-MIN_ITERATIONS // max(count * columns, 1)))
+
+
+def dealt_range(count: int, columns: int = 1) -> int:
+    """Iterations of a loop that deals ``count`` items (:func:`dealt`), or ``count`` rows of
+    ``columns`` each (:func:`dealt_row`); on a GPU, ``count * columns``."""
+    if not deals():
+        return count * columns
+    return -(-count // LANES) * LANES * _stride(count, columns) * columns
+
+
+@ti.func
+def _item(j: ti.i32, count: ti.template()) -> ti.i32:
+    """Position ``j`` of the transposed order over ``count`` items, -1 past the last."""
+    rows = ti.static(-(-count // LANES))
+    item = (j % LANES) * rows + j // LANES
+    if item >= count:
+        item = -1
+    return item
+
+
+@ti.func
+def dealt(k: ti.i32, count: ti.template()) -> ti.i32:
+    """The item (0 .. ``count`` − 1) that iteration ``k`` of ``range(dealt_range(count))`` works
+    on, or -1 for an empty iteration."""
+    item = k
+    if ti.static(deals()):
+        stride = ti.static(_stride(count))
+        item = -1
+        if k % stride == 0:
+            item = _item(k // stride, count)
+    return item
+
+
+@ti.func
+def dealt_row(k: ti.i32, rows: ti.template(), columns: ti.template()):
+    """The (row, column) that iteration ``k`` of ``range(dealt_range(rows, columns))`` works on:
+    the rows dealt (-1 for an empty iteration), the columns of a row in order, so that a thread
+    walks whole rows of a ``rows`` x ``columns`` grid (an image's row spans)."""
+    row, column = k // columns, k % columns
+    if ti.static(deals()):
+        stride = ti.static(_stride(rows, columns))
+        dealt_row_index = -1
+        if row % stride == 0:
+            dealt_row_index = _item(row // stride, rows)
+        row = dealt_row_index
+    return row, column
