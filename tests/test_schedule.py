@@ -33,20 +33,18 @@ def test_every_item_is_dealt_once(count):
 @pytest.mark.parametrize("count", [1220, 50_000])
 def test_each_task_spans_the_range(count):
     """What makes the threads share uneven work: the items of every task of 512 iterations come
-    from as many of the LANES segments of the range as the task holds items (all 64 where it holds
-    more; the last rows of the last segment are short, hence one fewer), so work confined to one
+    from as many of the segments of the range as the task holds items (every segment where it
+    holds more; the last segment's rows run out first, hence one fewer), so work confined to one
     part of the range is spread over all tasks."""
     items = dealt_items(count)
-    assert len(items) // TASK >= 32  # enough tasks for two threads to balance as they take them
+    assert len(items) // TASK >= 16  # enough tasks for the threads to balance as they take them
     rows = -(-count // LANES)
+    filled = len(np.unique(np.arange(count) // rows))  # segments holding items (1220 = 61 x 20: 61)
     for start in range(0, len(items) - TASK + 1, TASK):
         task = items[start:start + TASK]
         held = task[task >= 0]
         segments = len(np.unique(held // rows))
-        if len(held) <= LANES:
-            assert segments == len(held)
-        else:
-            assert segments >= LANES - 1
+        assert segments >= min(len(held), filled - 1)
 
 
 def test_rows_are_dealt_whole():

@@ -44,7 +44,7 @@ from engine.render.looks import Mesh, Surface, Tube
 from engine.render.view import NEAR, Raster, View, project, sample_ray
 from engine.sim import fields
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import dealt_range, dealt_row
+from engine.sim.schedule import dealt, dealt_range, dealt_row
 from engine.sim.springs.topology import adjacency
 from engine.sim.timing import NO_CLOCK, StageClock
 
@@ -245,8 +245,10 @@ class GeometryRenderer:
         """Fill the visibility buffer with the nearest primitive of every sample."""
         p = self.pool
         if ti.static(self.orients_meshes):
-            for i in range(p.capacity):
-                self.meshes.orient(i)  # each mesh particle's rotation, once per frame
+            for k in range(ti.static(dealt_range(p.capacity))):  # slots dealt to the threads (engine.sim.schedule)
+                i = dealt(k, p.capacity)
+                if i >= 0:
+                    self.meshes.orient(i)  # each mesh particle's rotation, once per frame
         for b, ball in ti.static(enumerate(self.balls)):
             self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
         # The floor is not drawn here: the shade pass meets each pixel's ray with its plane.
@@ -276,20 +278,31 @@ class GeometryRenderer:
                 for k in range(self.node_triangle_start[i], self.node_triangle_start[i + 1]):
                     n += self.triangle_normal[self.node_triangle[k]]
                 self.node_normal[i] = n.normalized(1e-20)
-            for k in range(self.triangle_count):
+            # Dealt to the threads: near the camera a cloth's triangles cover a hundred times the
+            # samples of far ones (keys only fall, so the order of the atomic minima is free).
+            for j in range(ti.static(dealt_range(self.triangle_count))):
+                k = dealt(j, self.triangle_count)
+                if k < 0:
+                    continue
                 nodes = self.triangle_nodes[k]
                 if (p.state[nodes[0]] == SlotState.ALIVE and p.state[nodes[1]] == SlotState.ALIVE
                         and p.state[nodes[2]] == SlotState.ALIVE):
                     self._fill_triangle(p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]], k, view)
         if ti.static(self.has_meshes):
             m = self.meshes
-            # One parallel loop over every (slot, triangle) pair of the mesh kinds.
-            for i, t in ti.ndrange(p.capacity, m.per_slot):
+            # One parallel loop over every (slot, triangle) pair of the mesh kinds, the slots dealt.
+            for k in range(ti.static(dealt_range(p.capacity, m.per_slot))):
+                i, t = dealt_row(k, p.capacity, m.per_slot)
+                if i < 0:
+                    continue
                 drawn, w0, w1, w2 = m.corners(i, t, view.eye)
                 if drawn:
                     self._fill_triangle(w0, w1, w2, m.first + i * m.per_slot + t, view)
         if ti.static(self.has_segments):
-            for k in range(self.segment_count):
+            for j in range(ti.static(dealt_range(self.segment_count))):  # dealt, as the triangles
+                k = dealt(j, self.segment_count)
+                if k < 0:
+                    continue
                 a, b = self.segment_nodes[k][0], self.segment_nodes[k][1]
                 if p.state[a] == SlotState.ALIVE and p.state[b] == SlotState.ALIVE:
                     s0, z0 = project(view, self.raster, p.position[a])

@@ -69,7 +69,7 @@ from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range, dealt_row
+from engine.sim.schedule import dealt, dealt_range, dealt_row, slot_blocks, slots_per_block
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
@@ -574,12 +574,17 @@ class TranslucentRenderer:
         for t in range(tiles):
             self.tile_count[t] = 0
             self.tile_fill[t] = 0
-        for i in range(p.capacity):
-            tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
-            if drawn:
-                for ty in range(ty0, ty1 + 1):
-                    for tx in range(tx0, tx1 + 1):
-                        ti.atomic_add(self.tile_count[first + ty * across + tx], 1)
+        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
+        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt to the threads
+            b = dealt(k, blocks)
+            if b < 0:
+                continue
+            for i in range(b * per, ti.min(b * per + per, p.capacity)):
+                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
+                if drawn:
+                    for ty in range(ty0, ty1 + 1):
+                        for tx in range(tx0, tx1 + 1):
+                            ti.atomic_add(self.tile_count[first + ty * across + tx], 1)
         # 2. Each tile's range of the entry list.
         ti.loop_config(serialize=True)
         for t in range(tiles + 1):
@@ -588,17 +593,21 @@ class TranslucentRenderer:
             else:
                 self.tile_start[t] = self.tile_start[t - 1] + self.tile_count[t - 1]
         # 3. Write each sprite's key into its tiles.
-        for i in range(p.capacity):
-            tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
-            if drawn:
-                for ty in range(ty0, ty1 + 1):
-                    for tx in range(tx0, tx1 + 1):
-                        t = first + ty * across + tx
-                        e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
-                        if e < self.entry_count:
-                            self.entries[e] = key
-                        else:
-                            ti.atomic_add(self.dropped[None], 1)
+        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt, as in 1.
+            b = dealt(k, blocks)
+            if b < 0:
+                continue
+            for i in range(b * per, ti.min(b * per + per, p.capacity)):
+                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
+                if drawn:
+                    for ty in range(ty0, ty1 + 1):
+                        for tx in range(tx0, tx1 + 1):
+                            t = first + ty * across + tx
+                            e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
+                            if e < self.entry_count:
+                                self.entries[e] = key
+                            else:
+                                ti.atomic_add(self.dropped[None], 1)
         # 4. Per tile of every layer: sort nearest first, then composite. The tiles are dealt to
         # the threads (engine.sim.schedule): a smoke column's tiles hold most of the work.
         for k in range(ti.static(dealt_range(tiles))):

@@ -18,7 +18,7 @@ import taichi as ti
 from engine.sim.health import is_finite_state
 from engine.sim.kinds import dispatch
 from engine.sim.pool import CONTACT_BITS, Counter, ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range
+from engine.sim.schedule import dealt, dealt_range, slot_blocks, slots_per_block
 
 vec3 = ti.math.vec3
 
@@ -166,9 +166,12 @@ class FreeMotion:
         a temporary the loop loads, and fast math then orders the substep's sums otherwise
         than with the argument itself, which changes the bits (:mod:`engine.sim.frame`)."""
         p = self.pool
-        for k in range(ti.static(dealt_range(p.capacity))):  # slots dealt to the threads (engine.sim.schedule)
-            i = dealt(k, p.capacity)
-            if i < 0:
+        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
+        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt to the threads (engine.sim.schedule)
+            b = dealt(k, blocks)
+            if b < 0:
                 continue
-            if p.state[i] == SlotState.ALIVE:
-                dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))
+            for i in range(b * per, ti.min(b * per + per, p.capacity)):
+                if p.state[i] == SlotState.ALIVE:
+                    dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))
+

@@ -22,11 +22,11 @@ Each item is worked on by the same code whatever its iteration, so what a
 loop writes does not change, only which thread writes it: frames stay bit
 for bit the same for any thread count. Consecutive iterations of one thread
 land far apart, so an item should be work that lies together in memory: a
-pool slot (whose attributes a task reads 64 segments at a time), a tile, or
-an image row of spans (:func:`dealt_row`; dealing the 32-pixel spans singly
-made a tornado frame's shade and resolve, where every span is busy, twice as
-slow as dealing their rows). On a GPU, where every item has a thread of its
-own, nothing is dealt: the maps are the identity.
+block of pool slots (:func:`slot_blocks`), a tile, or an image row of spans
+(:func:`dealt_row`; dealing the 32-pixel spans singly made a tornado frame's
+shade and resolve, where every span is busy, twice as slow as dealing their
+rows). On a GPU, where every item has a thread of its own, nothing is
+dealt: the maps are the identity and a slot block is one slot.
 """
 
 import taichi as ti
@@ -39,13 +39,39 @@ LANES = 64
 #: runs on one thread whatever its work (measured: 64 to 512 heavy iterations took the same
 #: time with two threads as with one, 1,024 half of it). A dealt loop over fewer items than this
 #: gives each item several iterations, all but one empty (a few nanoseconds each), so that its
-#: tasks number 32 or more.
-MIN_ITERATIONS = 1 << 14
+#: tasks number 16 or more; as each holds items from all over the range, that balances 16 threads.
+MIN_ITERATIONS = 1 << 13
 
 
 def deals() -> bool:
     """Whether loops are dealt: on the CPU backends of the running Taichi program."""
     return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+#: Pool slots one dealt item holds on the CPU, at least: a block's slots lie together in every
+#: attribute's array, so a thread reads each attribute in runs of cache lines. Dealt slot by
+#: slot, the ballistic bench's full pool of 1e6 particles took 15.9 ms a motion launch against
+#: 7.0 undealt; in blocks of 64, 8.4 to 9.4.
+CPU_SLOTS_PER_BLOCK = 64
+#: Blocks a large pool is dealt in, at most (:func:`slots_per_block`): 64 to a segment.
+MAX_SLOT_BLOCKS = 64 * 64
+
+
+def slots_per_block(capacity: int) -> int:
+    """Pool slots one dealt item of a loop over a pool of ``capacity`` slots holds: at least
+    :data:`CPU_SLOTS_PER_BLOCK`, more in a pool of over :data:`MAX_SLOT_BLOCKS` such blocks, so
+    the runs a thread reads grow with the pool (one slot on a GPU)."""
+    if not deals():
+        return 1
+    return max(CPU_SLOTS_PER_BLOCK, -(-capacity // MAX_SLOT_BLOCKS))
+
+
+def slot_blocks(capacity: int) -> int:
+    """Dealt items of a loop over a pool of ``capacity`` slots. Such a loop runs
+    ``for k in range(ti.static(dealt_range(blocks)))``, takes ``b = dealt(k, blocks)`` and walks
+    slots ``b * per`` to ``min(b * per + per, capacity) - 1`` in order (``per``:
+    :func:`slots_per_block` of the capacity)."""
+    return -(-capacity // slots_per_block(capacity))
 
 
 def _stride(count: int, columns: int = 1) -> int:
