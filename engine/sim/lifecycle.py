@@ -48,6 +48,7 @@ from engine.sim import fields
 from engine.sim.kinds import dispatch
 from engine.sim.pool import Counter, ParticlePool, SlotState
 from engine.sim.rng import uniform01
+from engine.sim.schedule import dealt, dealt_range
 
 vec3 = ti.math.vec3
 
@@ -398,7 +399,10 @@ class Lifecycle:
         # 1. Per-block particle requests and deaths. A death no child reads
         #    ("quiet") is released before the spawns, so its slot is reusable
         #    at once; a parent's slot only after its children have read it.
-        for b in range(self.block_count):
+        for k in range(ti.static(dealt_range(self.block_count))):  # blocks dealt to the threads (engine.sim.schedule)
+            b = dealt(k, self.block_count)
+            if b < 0:
+                continue
             requests = 0
             quiet = 0
             parents = 0
@@ -455,7 +459,10 @@ class Lifecycle:
         #    3, 5 and 6 visit only the blocks phase 1 counted something in, so
         #    a frame with few deaths reads the slots once, not three times.
         top_before = self.frame_totals[1]
-        for b in range(self.block_count):
+        for k in range(ti.static(dealt_range(self.block_count))):  # blocks dealt, as in 1.
+            b = dealt(k, self.block_count)
+            if b < 0:
+                continue
             if self._in_block(self.block_quiet, b, self.frame_totals[2]) > 0:
                 o = top_before + self.block_quiet[b]
                 for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
@@ -476,7 +483,10 @@ class Lifecycle:
         #    A block without requests is skipped: its slots would spawn nothing
         #    (and a slot whose contact flag is set always requests).
         if ti.static(self.has_particle_requests):
-            for b in range(self.block_count):
+            for k in range(ti.static(dealt_range(self.block_count))):  # blocks dealt, as in 1.
+                b = dealt(k, self.block_count)
+                if b < 0:
+                    continue
                 j = self.block_requests[b]
                 block_end = self.frame_totals[0]
                 if b + 1 < self.block_count:
@@ -490,7 +500,10 @@ class Lifecycle:
         requests = self.frame_totals[0]
         granted = ti.min(requests, top)
         if ti.static(self.has_particle_requests):
-            for b in range(self.block_count):
+            for k in range(ti.static(dealt_range(self.block_count))):  # blocks dealt, as in 1.
+                b = dealt(k, self.block_count)
+                if b < 0:
+                    continue
                 if self._in_block(self.block_parents, b, self.frame_totals[3]) > 0:
                     o = top - granted + self.block_parents[b]
                     for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, p.capacity)):
