@@ -555,6 +555,33 @@ class TranslucentRenderer:
                 near = 1
         return near
 
+    @ti.func
+    def _bin(self, view: ti.template(), writes: ti.template()):
+        """Every drawn sprite's tiles, the pool's slots dealt to the threads in blocks
+        (:mod:`engine.sim.schedule`): counted into ``tile_count``, or with ``writes`` its key
+        written into each tile's range of ``entries`` (the write order varies between runs,
+        the set does not). A parallel loop at the top level of the kernel that calls it."""
+        p = self.pool
+        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
+        for k in range(ti.static(dealt_range(blocks))):
+            b = dealt(k, blocks)
+            if b < 0:
+                continue
+            for i in range(b * per, ti.min(b * per + per, p.capacity)):
+                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
+                if drawn:
+                    for ty in range(ty0, ty1 + 1):
+                        for tx in range(tx0, tx1 + 1):
+                            t = first + ty * across + tx
+                            if ti.static(writes):
+                                e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
+                                if e < self.entry_count:
+                                    self.entries[e] = key
+                                else:
+                                    ti.atomic_add(self.dropped[None], 1)
+                            else:
+                                ti.atomic_add(self.tile_count[t], 1)
+
     # -- the pass -----------------------------------------------------------
 
     def draw(self, view: View) -> None:
@@ -563,7 +590,6 @@ class TranslucentRenderer:
 
     @ti.kernel
     def _draw(self, view: View):
-        p = self.pool
         tiles = ti.static(self.tile_total)
         if ti.static(self.reduces):
             for qy, qx in ti.ndrange(self.levels[1][3], self.levels[1][2]):
@@ -574,17 +600,7 @@ class TranslucentRenderer:
         for t in range(tiles):
             self.tile_count[t] = 0
             self.tile_fill[t] = 0
-        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
-        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt to the threads
-            b = dealt(k, blocks)
-            if b < 0:
-                continue
-            for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
-                if drawn:
-                    for ty in range(ty0, ty1 + 1):
-                        for tx in range(tx0, tx1 + 1):
-                            ti.atomic_add(self.tile_count[first + ty * across + tx], 1)
+        self._bin(view, False)
         # 2. Each tile's range of the entry list.
         ti.loop_config(serialize=True)
         for t in range(tiles + 1):
@@ -593,21 +609,7 @@ class TranslucentRenderer:
             else:
                 self.tile_start[t] = self.tile_start[t - 1] + self.tile_count[t - 1]
         # 3. Write each sprite's key into its tiles.
-        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt, as in 1.
-            b = dealt(k, blocks)
-            if b < 0:
-                continue
-            for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
-                if drawn:
-                    for ty in range(ty0, ty1 + 1):
-                        for tx in range(tx0, tx1 + 1):
-                            t = first + ty * across + tx
-                            e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
-                            if e < self.entry_count:
-                                self.entries[e] = key
-                            else:
-                                ti.atomic_add(self.dropped[None], 1)
+        self._bin(view, True)
         # 4. Per tile of every layer: sort nearest first, then composite. The tiles are dealt to
         # the threads (engine.sim.schedule): a smoke column's tiles hold most of the work.
         for k in range(ti.static(dealt_range(tiles))):
