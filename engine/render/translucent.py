@@ -24,39 +24,10 @@ The result is bit-identical for any thread count without a global sort or
 any float atomics. A frame with more overlaps than the entry list holds
 drops the excess and counts it (``dropped`` in :meth:`dropped_count`).
 
-Big soft sprites at reduced resolution
---------------------------------------
-
-Most of a smoke frame's cost is big puffs covering thousands of pixels each,
-whose images have no detail a pixel wide. As in game engines' off-screen
-particles (Cantlay, "High-Speed, Off-Screen Particles", GPU Gems 3 ch. 23),
-such sprites are composited into smaller buffers and upsampled. The rule, per
-sprite and per frame, from its drawn screen radius r [px]: a ``"soft"`` or
-``"smoke"`` sprite with r >= ``HALF_FROM`` (12 px) goes to the half-resolution
-layer, with r >= ``QUARTER_FROM`` (40 px) to the quarter-resolution one, so a
-reduced sprite always spans at least 6 (half) or 10 (quarter) of its layer's
-pixels in radius, and bilinear upsampling blurs it by under a sixth of its
-radius, which its falloff already hides; every other sprite (textures,
-stars, flares, flipbooks, and small soft ones) stays at full resolution.
-
-The two reduced layers live in one packed field (half above quarter) and are
-binned into their own 32-pixel tiles in the same entry list, so the pass is
-still one launch: tiles of all three layers composite in parallel, each in
-depth order. Each layer also keeps its opacity-weighted depth sum Σ T α z.
-Against opaque geometry a reduced pixel tests the nearest of the samples it
-covers, so smoke never reaches across an object's edge; upsampling is
-bilateral (bilinear weights times (1 − (Δ / σ)²)², Δ the relative depth
-difference to the full-resolution pixel's farthest sample, nearest-depth
-where no neighbour matches, as in Bavoil's nearest-depth upsampling), then
-scaled by the share of the pixel's samples behind the layer's mean depth, so
-an antialiased edge pixel takes as much smoke as at full resolution.
-
-The three layers meet per pixel in the order of their mean depths: two
-layers whose mean depths differ by more than ``ORDER_BLEND`` (10 %) of the
-depth are composited strictly nearer over farther, closer ones blend the two
-orders linearly, so a sprite that changes layer never flips what is in front
-and no pixel pops between frames. Order is exact within a layer and between
-layers that do not interleave in depth at a pixel.
+Big soft sprites are composited at half or quarter resolution and
+upsampled against the opaque depth (:mod:`engine.render.reduced_layers`):
+their tiles are binned into the same entry list and composited in the same
+loop as the full layer's, so the pass is still one launch.
 """
 
 
@@ -64,6 +35,7 @@ import taichi as ti
 
 from engine.render.appearance import Appearance
 from engine.render.framebuffer import SPAN, Framebuffer
+from engine.render.reduced_layers import HALF_FROM, QUARTER_FROM, ReducedLayers
 from engine.render.sprites import disc_columns, max_radius
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
@@ -84,15 +56,6 @@ ENTRIES_PER_SLOT = 6
 MIN_ENTRIES, MAX_ENTRIES = 1 << 16, 1 << 23
 #: Below this transmittance a pixel counts as opaque and takes no more sprites.
 OPAQUE = 1.0 / 1024.0
-#: Drawn radius [px] from which a soft sprite goes to the half- and to the
-#: quarter-resolution layer (see the module docstring for why these values).
-HALF_FROM, QUARTER_FROM = 12.0, 40.0
-#: Reach of the upsampling's depth weight (1 − (Δ / σ)²)², Δ the relative depth
-#: difference: a sloping floor changes depth by under 6 % across four pixels
-#: near the horizon, an object's edge by far more.
-DEPTH_SIGMA = 0.15
-#: Relative difference of two layers' mean depths over which their order blends.
-ORDER_BLEND = 0.1
 #: How far the light of a lit sprite wraps past the terminator: diffuse = (n · l + w) / (1 + w), the
 #: wrap lighting games use for scattering media, so a puff's shadow side falls off over 60° more
 #: than a solid's would rather than ending at its silhouette's middle.
@@ -143,7 +106,8 @@ class TranslucentRenderer:
         # (engine.render.depth) to read; the reduced layers need it within the pass.
         self.keeps_depth = keeps_depth
         self.tracks_depth = self.reduces or keeps_depth
-        fields.allocate(self, self.layout(pool.capacity, width, height, self.reduces, keeps_depth))
+        fields.allocate(self, self._own_layout(pool.capacity, self.levels, width, height, self.tracks_depth))
+        self.reduced = ReducedLayers(framebuffer, geometry, self.levels, TILE) if self.reduces else None
 
     @staticmethod
     def level_grids(width: int, height: int, reduces: bool) -> list[tuple[int, ...]]:
@@ -163,23 +127,24 @@ class TranslucentRenderer:
         """Every field of the pass over a pool of ``capacity`` slots, as (FieldSpec, shape) pairs.
 
         ``reduces``: whether some translucent kind may be drawn at reduced resolution
-        (:attr:`engine.render.appearance.KindLook.reducible`), which adds the reduced layers.
+        (:attr:`engine.render.appearance.KindLook.reducible`), which adds the reduced layers'
+        fields (:class:`engine.render.reduced_layers.ReducedLayers`).
         ``keeps_depth``: whether each pixel's opacity-weighted depth is kept for a depth layer.
         """
         levels = TranslucentRenderer.level_grids(width, height, reduces)
+        own = TranslucentRenderer._own_layout(capacity, levels, width, height, reduces or keeps_depth)
+        return own + (ReducedLayers.layout(levels) if reduces else [])
+
+    @staticmethod
+    def _own_layout(capacity: int, levels: list, width: int, height: int, tracks_depth: bool) -> list:
+        """The pass's fields but the reduced layers': the tiles' counts and ranges, the entry list,
+        and where depth is tracked, the full layer's opacity-weighted depth."""
         tiles, spec = sum(lv[4] * lv[5] for lv in levels), fields.FieldSpec
         layout = [(spec("tile_count", ti.i32), tiles), (spec("tile_start", ti.i32), tiles + 1),
                   (spec("tile_fill", ti.i32), tiles), (spec("entries", ti.u64), entry_capacity(capacity)),
                   (spec("dropped", ti.i64), ())]
-        if reduces or keeps_depth:
+        if tracks_depth:
             layout.append((spec("over_depth", float), (height, width)))  # full layer's Σ T α z [m]
-        if reduces:
-            # The half layer's rows, then the quarter layer's, as wide as the half layer.
-            packed = (levels[1][3] + levels[2][3], levels[1][2])
-            layout += [(spec("tile_joins", ti.i32), levels[0][4] * levels[0][5]),  # full tiles to upsample into
-                       (spec("reduced_over", float, (4,)), packed),  # premultiplied colour, transmittance
-                       (spec("reduced_layer_depth", float), packed),  # Σ T α z [m]
-                       (spec("reduced_depth", float), packed)]  # nearest opaque depth it covers [m]
         return layout
 
     def stage_names(self) -> list[str]:
@@ -302,15 +267,6 @@ class TranslucentRenderer:
         return seen
 
     @ti.func
-    def _seen_reduced(self, row: ti.i32, x: ti.i32, depth: float, soft: ti.template()) -> float:
-        """:meth:`_seen` for a reduced layer's pixel, against the nearest opaque depth it covers."""
-        behind = self.reduced_depth[row, x] - depth
-        seen = 1.0 if behind > 0.0 else 0.0
-        if ti.static(soft > 0.0):
-            seen = ti.math.clamp(behind / soft, 0.0, 1.0)
-        return seen
-
-    @ti.func
     def _composite(self, kind: ti.template(), i: ti.i32, tx: ti.i32, ty: ti.i32, level: ti.i32,
                    view: ti.template()):
         """Composite sprite ``i`` under what its pixels of tile (ty, tx) of layer ``level`` already hold."""
@@ -354,7 +310,7 @@ class TranslucentRenderer:
             for px in range(first_x, last_x + 1):
                 held = vec4(0.0)
                 if ti.static(reduced):
-                    held = self.reduced_over[row + py, px]
+                    held = self.reduced.over[row + py, px]
                 else:
                     held = fb.over[py, px]
                 if held.w > OPAQUE:
@@ -368,7 +324,7 @@ class TranslucentRenderer:
                         seen = 1.0
                         if ti.static(self.has_geometry):
                             if ti.static(reduced):
-                                seen = self._seen_reduced(row + py, px, z, kind.soft)
+                                seen = self.reduced.seen(row + py, px, z, kind.soft)
                             else:
                                 seen = self._seen(py, px, z, kind.soft)
                         alpha *= seen
@@ -379,8 +335,8 @@ class TranslucentRenderer:
                         # "under": what is already composited lies in front.
                         under = vec4(held.xyz + held.w * premultiplied, held.w * (1.0 - alpha))
                         if ti.static(reduced):
-                            self.reduced_over[row + py, px] = under
-                            self.reduced_layer_depth[row + py, px] += held.w * alpha * z
+                            self.reduced.over[row + py, px] = under
+                            self.reduced.layer_depth[row + py, px] += held.w * alpha * z
                         else:
                             fb.over[py, px] = under
                             if ti.static(self.tracks_depth):
@@ -403,157 +359,6 @@ class TranslucentRenderer:
         for y in range(y0, y1):
             for span in range(fb.span_of(x0), fb.span_of(x1) + 1):
                 fb.mark(y, span * SPAN)
-
-    # -- the reduced layers -------------------------------------------------
-
-    @ti.func
-    def _prepare_half(self, qy: ti.i32, qx: ti.i32):
-        """Clear a half layer's pixel and find the nearest opaque depth it covers."""
-        self.reduced_over[qy, qx] = vec4(0.0, 0.0, 0.0, 1.0)
-        self.reduced_layer_depth[qy, qx] = 0.0
-        if ti.static(self.has_geometry):
-            g = self.geometry
-            s = ti.static(g.ss)
-            nearest = 3.0e38
-            for sy, sx in ti.static(ti.ndrange(2 * s, 2 * s)):
-                y, x = qy * 2 * s + sy, qx * 2 * s + sx
-                if y < self.framebuffer.height * s and x < self.framebuffer.width * s:
-                    nearest = ti.min(nearest, g.sample_depth[y, x])
-            self.reduced_depth[qy, qx] = nearest
-
-    @ti.func
-    def _prepare_quarter(self, qy: ti.i32, qx: ti.i32):
-        """Clear a quarter layer's pixel and take the nearest depth of the half pixels it covers."""
-        row0, half_w, half_h = ti.static(self.levels[2][1], self.levels[1][2], self.levels[1][3])
-        self.reduced_over[row0 + qy, qx] = vec4(0.0, 0.0, 0.0, 1.0)
-        self.reduced_layer_depth[row0 + qy, qx] = 0.0
-        if ti.static(self.has_geometry):
-            nearest = 3.0e38
-            for sy, sx in ti.static(ti.ndrange(2, 2)):
-                y, x = qy * 2 + sy, qx * 2 + sx
-                if y < half_h and x < half_w:
-                    nearest = ti.min(nearest, self.reduced_depth[y, x])
-            self.reduced_depth[row0 + qy, qx] = nearest
-
-    @ti.func
-    def _upsample(self, level: ti.template(), y: ti.i32, x: ti.i32, farthest: float, samples: ti.template()):
-        """Layer ``level`` at image pixel (y, x): (premultiplied colour, transmittance) and Σ T α z."""
-        row = ti.static(self.levels[level][1])
-        x0, x1, y0, y1, fx, fy = self._corners(level, y, x)
-        held = vec4(0.0, 0.0, 0.0, 1.0)
-        depth_sum = 0.0
-        if self._reduced_near(level, y, x):  # not in most pixels of most frames
-            total = 0.0
-            held = vec4(0.0)
-            best = 2.0
-            best_held = vec4(0.0, 0.0, 0.0, 1.0)
-            best_depth = 0.0
-            for dy, dx in ti.static(ti.ndrange(2, 2)):
-                qy, qx = y1 if dy else y0, x1 if dx else x0
-                weight = (fx if dx else 1.0 - fx) * (fy if dy else 1.0 - fy)
-                sample = self.reduced_over[row + qy, qx]
-                sample_depth = self.reduced_layer_depth[row + qy, qx]
-                if ti.static(self.has_geometry):
-                    # Bilateral: neighbours whose opaque depth differs from this pixel's count less.
-                    z = self.reduced_depth[row + qy, qx]
-                    rel = 1.0 - ti.min(z, farthest) / ti.max(ti.max(z, farthest), NEAR)
-                    weight *= ti.max(1.0 - (rel / DEPTH_SIGMA) ** 2, 0.0) ** 2
-                    if rel < best:
-                        best, best_held, best_depth = rel, sample, sample_depth
-                total += weight
-                held += sample * weight
-                depth_sum += sample_depth * weight
-            if ti.static(self.has_geometry):
-                if total > 1e-3:
-                    held, depth_sum = held / total, depth_sum / total
-                else:  # no neighbour at this depth: the nearest in depth (nearest-depth upsampling)
-                    held, depth_sum = best_held, best_depth
-                # As much of the layer as full resolution would give an antialiased edge pixel.
-                covered = 1.0 - held.w
-                if covered > 0.0:
-                    mean = depth_sum / covered
-                    seen = 0.0
-                    for k in ti.static(range(len(samples))):
-                        seen += 1.0 if samples[k] > mean else 0.0
-                    seen /= len(samples)
-                    held = vec4(held.xyz * seen, 1.0 - covered * seen)
-                    depth_sum *= seen
-        return held, depth_sum
-
-    @ti.func
-    def _merge(self, a: vec4, a_depth: float, b: vec4, b_depth: float):
-        """Two layers composited by their mean depths, the orders blended where those are close."""
-        za = a_depth / ti.max(1.0 - a.w, 1e-6)
-        zb = b_depth / ti.max(1.0 - b.w, 1e-6)
-        front = ti.math.clamp(0.5 + 0.5 * (zb - za) / (ORDER_BLEND * ti.max(ti.max(za, zb), NEAR)), 0.0, 1.0)
-        a_over_b = a.xyz + a.w * b.xyz
-        b_over_a = b.xyz + b.w * a.xyz
-        color = a_over_b * front + b_over_a * (1.0 - front)
-        depth = (a_depth + a.w * b_depth) * front + (b_depth + b.w * a_depth) * (1.0 - front)
-        return vec4(color, a.w * b.w), depth
-
-    @ti.func
-    def _join_reduced(self, y: ti.i32, x: ti.i32):
-        """Upsample the reduced layers into ``fb.over`` at pixel (y, x), merged in depth order."""
-        fb = self.framebuffer
-        if self._reduced_near(1, y, x) or self._reduced_near(2, y, x):  # else both layers are clear here
-            s = ti.static(self.samples_per_side)
-            samples = ti.Vector([3.0e38] * (s * s))
-            if ti.static(self.has_geometry):
-                g = self.geometry
-                samples = ti.Vector([g.sample_depth[y * s + k // s, x * s + k % s]
-                                     for k in ti.static(range(s * s))])
-            farthest = samples.max()
-            half, half_depth = self._upsample(1, y, x, farthest, samples)
-            quarter, quarter_depth = self._upsample(2, y, x, farthest, samples)
-            if half.w < 1.0 or quarter.w < 1.0:
-                reduced, reduced_depth = self._merge(half, half_depth, quarter, quarter_depth)
-                fb.over[y, x], merged = self._merge(fb.over[y, x], self.over_depth[y, x], reduced, reduced_depth)
-                if ti.static(self.keeps_depth):
-                    self.over_depth[y, x] = merged
-        if ti.static(not self.keeps_depth):
-            self.over_depth[y, x] = 0.0
-
-    @ti.func
-    def _reduced_reaches(self, tx: ti.i32, ty: ti.i32) -> ti.i32:
-        """Whether a sprite was binned to a reduced tile that full tile (tx, ty) upsamples from: its
-        pixels read the reduced pixels from one before its first to one past its last, and a
-        reduced tile no sprite was binned to holds none but clear pixels."""
-        reaches = 0
-        for lv in ti.static(range(1, len(self.levels))):
-            factor, _row, width, height, across, _down, first = ti.static(self.levels[lv])
-            per = ti.static(TILE // factor)  # reduced pixels a full tile spans
-            x0, x1 = ti.max(tx * per - 1, 0) // TILE, ti.min(tx * per + per, width - 1) // TILE
-            y0, y1 = ti.max(ty * per - 1, 0) // TILE, ti.min(ty * per + per, height - 1) // TILE
-            for j in range(y0, y1 + 1):
-                for i in range(x0, x1 + 1):
-                    if self.tile_count[first + j * across + i] > 0:
-                        reaches = 1
-        return reaches
-
-    @ti.func
-    def _corners(self, level: ti.template(), y: ti.i32, x: ti.i32):
-        """The four pixels of layer ``level`` that image pixel (y, x) upsamples from, (x0, x1, y0, y1)
-        clamped to the layer, and its bilinear weights' fractions (fx, fy)."""
-        factor, _row, width, height, _tx, _ty, _base = ti.static(self.levels[level])
-        u = (float(x) + 0.5) * (1.0 / factor) - 0.5
-        v = (float(y) + 0.5) * (1.0 / factor) - 0.5
-        i0, j0 = ti.i32(ti.floor(u)), ti.i32(ti.floor(v))
-        x0, x1 = ti.min(ti.max(i0, 0), width - 1), ti.min(ti.max(i0 + 1, 0), width - 1)
-        y0, y1 = ti.min(ti.max(j0, 0), height - 1), ti.min(ti.max(j0 + 1, 0), height - 1)
-        return x0, x1, y0, y1, u - i0, v - j0
-
-    @ti.func
-    def _reduced_near(self, level: ti.template(), y: ti.i32, x: ti.i32) -> ti.i32:
-        """Whether any of the four pixels of layer ``level`` that image pixel (y, x) upsamples from
-        holds light (:meth:`_upsample` reads those four alone)."""
-        row = ti.static(self.levels[level][1])
-        x0, x1, y0, y1, _fx, _fy = self._corners(level, y, x)
-        near = 0
-        for dy, dx in ti.static(ti.ndrange(2, 2)):
-            if self.reduced_over[row + (y1 if dy else y0), x1 if dx else x0].w < 1.0:
-                near = 1
-        return near
 
     @ti.func
     def _bin(self, view: ti.template(), writes: ti.template()):
@@ -592,10 +397,7 @@ class TranslucentRenderer:
     def _draw(self, view: View):
         tiles = ti.static(self.tile_total)
         if ti.static(self.reduces):
-            for qy, qx in ti.ndrange(self.levels[1][3], self.levels[1][2]):
-                self._prepare_half(qy, qx)
-            for qy, qx in ti.ndrange(self.levels[2][3], self.levels[2][2]):
-                self._prepare_quarter(qy, qx)
+            self.reduced.prepare()
         # 1. Count each tile's sprites.
         for t in range(tiles):
             self.tile_count[t] = 0
@@ -644,8 +446,8 @@ class TranslucentRenderer:
         if ti.static(self.reduces):
             for t in range(self.tiles_x * self.tiles_y):
                 tx, ty = t % self.tiles_x, t // self.tiles_x
-                joins = self._reduced_reaches(tx, ty)
-                self.tile_joins[t] = joins
+                joins = self.reduced.reaches(tx, ty, self.tile_count)
+                self.reduced.tile_joins[t] = joins
                 if joins:
                     # The resolve reads the whole tile's spans: marked per pixel in the join
                     # below, the store cost it 5 ms a 1280x720 smoke frame on one thread.
@@ -657,7 +459,7 @@ class TranslucentRenderer:
                 if y < 0:
                     continue
                 for x in range(span * SPAN, ti.min(span * SPAN + SPAN, fb.width)):
-                    if self.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
-                        self._join_reduced(y, x)
+                    if self.reduced.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
+                        self.reduced.join(y, x, self.over_depth, self.keeps_depth)
                     elif ti.static(not self.keeps_depth):
                         self.over_depth[y, x] = 0.0
