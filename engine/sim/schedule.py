@@ -1,17 +1,19 @@
 """Dealing a parallel loop's work evenly to the CPU's threads.
 
-Taichi's CPU backend splits a top-level ``for`` loop's range into as many
-contiguous parts as it has threads, one part a thread. A loop whose work
-is uneven along its range then runs on one thread: the tiles where a
-smoke column stands, the rows of an image a cloud covers, the low slots of
-a pool where the living particles are. Measured on the 2-core machine, a
-loop of 1,220 items whose first third held the work took 0.27 s with two
-threads and with one; with its items dealt, 0.14 s.
+Taichi's CPU backend runs a top-level ``for`` loop as tasks of at least 512
+consecutive iterations (its adaptive block size, min(1024, max(512,
+n / (32 · threads)))), which the threads take in turn. A loop of 512
+iterations or fewer therefore runs on one thread, and a loop whose work is
+uneven along its range runs mostly on the thread that takes the heavy
+tasks: the tiles where a smoke column stands, the rows of an image a cloud
+covers, the low slots of a pool where the living particles are. Measured on
+the 2-core machine, a loop of 1,220 items whose first third held the work
+took 0.27 s with two threads and with one; with its items dealt, 0.14 s.
 
 :func:`dealt` maps a loop's k-th iteration to the item it works on so that
 any contiguous run of iterations visits every part of the range alike: the
-items are cut into ``LANES`` equal segments, and the j-th item iteration
-works on row j // ``LANES`` of segment j % ``LANES`` (a transpose). Taichi
+items are cut into ``LANES`` equal segments, and the j-th non-empty
+iteration works on row j // ``LANES`` of segment j % ``LANES`` (a transpose). Taichi
 hands the threads tasks of at least 512 consecutive iterations, so a loop
 over few items gives each item several iterations, all but one empty
 (:data:`MIN_ITERATIONS`): every task then holds items from as many segments
@@ -51,7 +53,7 @@ def deals() -> bool:
 #: Pool slots one dealt item holds on the CPU, at least: a block's slots lie together in every
 #: attribute's array, so a thread reads each attribute in runs of cache lines. Dealt slot by
 #: slot, the ballistic bench's full pool of 1e6 particles took 15.9 ms a motion launch against
-#: 7.0 undealt; in blocks of 64, 8.4 to 9.4.
+#: 7.0 undealt; in blocks of 64, 8.4 to 9.4; in blocks of capacity / 4096 (244 slots), 6.8.
 CPU_SLOTS_PER_BLOCK = 64
 #: Blocks a large pool is dealt in, at most (:func:`slots_per_block`): 64 to a segment.
 MAX_SLOT_BLOCKS = 64 * 64
