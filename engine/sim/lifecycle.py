@@ -525,4 +525,3 @@ class Lifecycle:
             p.counters[Counter.PEAK_ALIVE] = ti.max(p.counters[Counter.PEAK_ALIVE],
                                                     p.capacity - p.free_top[None])
             p.counters[Counter.PENDING] = ti.i64(requests > 0)
-

@@ -174,4 +174,3 @@ class FreeMotion:
             for i in range(b * per, ti.min(b * per + per, p.capacity)):
                 if p.state[i] == SlotState.ALIVE:
                     dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))
-
