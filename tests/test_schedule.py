@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import taichi as ti
 
+import engine
+from engine.app.discovery import load_scene
 from engine.sim import schedule
 from engine.sim.schedule import LANES, dealt, dealt_range, dealt_row
 
@@ -70,3 +72,25 @@ def test_nothing_is_dealt_off_the_cpu(monkeypatch):
     monkeypatch.setattr(schedule, "deals", lambda: False)
     assert dealt_range(1220) == 1220
     assert dealt_range(720, 40) == 720 * 40
+
+
+def rendered(name: str, frames: int = 8) -> list[np.ndarray]:
+    world = engine.build(load_scene(name), 96, 54, seed=3)
+    images = []
+    for _ in range(frames):
+        world.step()
+        images.append(world.render().copy())
+    return images
+
+
+# fountain: the motion, the additive and translucent passes with their reduced layers, the
+# lifecycle; confetti: mesh particles through the rasteriser, the shade and the resolve.
+@pytest.mark.parametrize("preset", ["fountain", "confetti"])
+def test_frames_are_the_same_dealt_or_not(preset, monkeypatch):
+    """The loops as a GPU runs them (nothing dealt, a slot block one slot) draw the very frames the
+    dealt ones do: the maps only choose which thread works on an item."""
+    dealt_frames = rendered(preset)
+    monkeypatch.setattr(schedule, "deals", lambda: False)
+    plain_frames = rendered(preset)
+    for k, (a, b) in enumerate(zip(dealt_frames, plain_frames)):
+        assert np.array_equal(a, b), f"frame {k} differs"
