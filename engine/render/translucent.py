@@ -41,7 +41,7 @@ from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range, dealt_row, slot_blocks, slots_per_block
+from engine.sim.schedule import deals, dealt, dealt_range, dealt_row, slot_blocks, slots_per_block
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
@@ -454,11 +454,16 @@ class TranslucentRenderer:
                     self._mark_rows(ty * TILE, ti.min(ty * TILE + TILE, self.framebuffer.height),
                                     tx * TILE, ti.min(tx * TILE + TILE, self.framebuffer.width) - 1)
             fb = self.framebuffer
-            for k in range(ti.static(dealt_range(fb.height, fb.spans))):  # rows dealt to the threads, as the tiles
-                y, span = dealt_row(k, fb.height, fb.spans)
+            # Rows dealt to the threads, as the tiles, each row's spans in order; on a GPU, where
+            # nothing is dealt, a pixel a thread (a span a thread cost the CPU nothing, 4 ms a
+            # tornado frame less than a pixel an iteration).
+            per = ti.static(SPAN if deals() else 1)
+            runs = ti.static(-(-fb.width // per))
+            for k in range(ti.static(dealt_range(fb.height, runs))):
+                y, run = dealt_row(k, fb.height, runs)
                 if y < 0:
                     continue
-                for x in range(span * SPAN, ti.min(span * SPAN + SPAN, fb.width)):
+                for x in range(run * per, ti.min(run * per + per, fb.width)):
                     if self.reduced.tile_joins[(y // TILE) * self.tiles_x + x // TILE]:
                         self.reduced.join(y, x, self.over_depth, self.keeps_depth)
                     elif ti.static(not self.keeps_depth):
