@@ -44,7 +44,7 @@ from engine.render.looks import Mesh, Surface, Tube
 from engine.render.view import NEAR, Raster, View, project, sample_ray
 from engine.sim import fields
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range, dealt_row, slot_blocks, slots_per_block
+from engine.sim.schedule import dealt, dealt_range, dealt_row, each_slot
 from engine.sim.springs.topology import adjacency
 from engine.sim.timing import NO_CLOCK, StageClock
 
@@ -245,13 +245,7 @@ class GeometryRenderer:
         """Fill the visibility buffer with the nearest primitive of every sample."""
         p = self.pool
         if ti.static(self.orients_meshes):
-            blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
-            for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt (engine.sim.schedule)
-                b = dealt(k, blocks)
-                if b < 0:
-                    continue
-                for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                    self.meshes.orient(i)  # each mesh particle's rotation, once per frame
+            each_slot(p.capacity, self.meshes.orient)  # each mesh particle's rotation, once per frame
         for b, ball in ti.static(enumerate(self.balls)):
             self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
         # The floor is not drawn here: the shade pass meets each pixel's ray with its plane.

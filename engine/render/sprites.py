@@ -22,7 +22,7 @@ from engine.render.framebuffer import Framebuffer
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range, slot_blocks, slots_per_block
+from engine.sim.schedule import each_slot
 
 vec3 = ti.math.vec3
 vec2 = ti.math.vec2
@@ -223,22 +223,20 @@ class SpriteRenderer:
     @ti.kernel
     def _draw(self, view: View):
         """Accumulate every living, born, visible particle."""
+        each_slot(self.pool.capacity, self._draw_slot, (view,))  # dealt: the living gather in the low slots
+
+    @ti.func
+    def _draw_slot(self, i: ti.i32, view: ti.template()):
         p = self.pool
-        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
-        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt: the living gather low
-            b = dealt(k, blocks)
-            if b < 0:
-                continue
-            for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                if p.state[i] == SlotState.ALIVE:
-                    born = True
-                    if ti.static(p.has_age):
-                        born = p.age[i] >= 0.0
-                    x = p.position[i]
-                    z = view_depth(view, x)
-                    if born and z > NEAR:
-                        cx, cy = project_at(view, self.raster, x, z)
-                        dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
+        if p.state[i] == SlotState.ALIVE:
+            born = True
+            if ti.static(p.has_age):
+                born = p.age[i] >= 0.0
+            x = p.position[i]
+            z = view_depth(view, x)
+            if born and z > NEAR:
+                cx, cy = project_at(view, self.raster, x, z)
+                dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
 
     @ti.func
     def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: float, cy: float, z: float):

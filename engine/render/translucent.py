@@ -41,7 +41,7 @@ from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
 from engine.sim.kinds import dispatch
 from engine.sim.pool import ParticlePool, SlotState
-from engine.sim.schedule import deals, dealt, dealt_range, dealt_row, slot_blocks, slots_per_block
+from engine.sim.schedule import deals, dealt, dealt_range, dealt_row, each_slot
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
@@ -363,29 +363,26 @@ class TranslucentRenderer:
     @ti.func
     def _bin(self, view: ti.template(), writes: ti.template()):
         """Every drawn sprite's tiles, the pool's slots dealt to the threads in blocks
-        (:mod:`engine.sim.schedule`): counted into ``tile_count``, or with ``writes`` its key
-        written into each tile's range of ``entries`` (the write order varies between runs,
+        (:func:`engine.sim.schedule.each_slot`): counted into ``tile_count``, or with ``writes`` its
+        key written into each tile's range of ``entries`` (the write order varies between runs,
         the set does not). A parallel loop at the top level of the kernel that calls it."""
-        p = self.pool
-        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
-        for k in range(ti.static(dealt_range(blocks))):
-            b = dealt(k, blocks)
-            if b < 0:
-                continue
-            for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
-                if drawn:
-                    for ty in range(ty0, ty1 + 1):
-                        for tx in range(tx0, tx1 + 1):
-                            t = first + ty * across + tx
-                            if ti.static(writes):
-                                e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
-                                if e < self.entry_count:
-                                    self.entries[e] = key
-                                else:
-                                    ti.atomic_add(self.dropped[None], 1)
-                            else:
-                                ti.atomic_add(self.tile_count[t], 1)
+        each_slot(self.pool.capacity, self._bin_slot, (view, writes))
+
+    @ti.func
+    def _bin_slot(self, i: ti.i32, view: ti.template(), writes: ti.template()):
+        tx0, tx1, ty0, ty1, first, across, key, drawn = self._tiles_of(i, view)
+        if drawn:
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
+                    t = first + ty * across + tx
+                    if ti.static(writes):
+                        e = self.tile_start[t] + ti.atomic_add(self.tile_fill[t], 1)
+                        if e < self.entry_count:
+                            self.entries[e] = key
+                        else:
+                            ti.atomic_add(self.dropped[None], 1)
+                    else:
+                        ti.atomic_add(self.tile_count[t], 1)
 
     # -- the pass -----------------------------------------------------------
 

@@ -18,7 +18,7 @@ import taichi as ti
 from engine.sim.health import is_finite_state
 from engine.sim.kinds import dispatch
 from engine.sim.pool import CONTACT_BITS, Counter, ParticlePool, SlotState
-from engine.sim.schedule import dealt, dealt_range, slot_blocks, slots_per_block
+from engine.sim.schedule import each_slot
 
 vec3 = ti.math.vec3
 
@@ -165,12 +165,10 @@ class FreeMotion:
         a serial loop. ``t0`` is a template, not a copy: a copy made at a kernel's top level is
         a temporary the loop loads, and fast math then orders the substep's sums otherwise
         than with the argument itself, which changes the bits (:mod:`engine.sim.frame`)."""
+        each_slot(self.pool.capacity, self._advance_slot, (t0,))  # dealt to the threads (engine.sim.schedule)
+
+    @ti.func
+    def _advance_slot(self, i: ti.i32, t0: ti.template()):
         p = self.pool
-        blocks, per = ti.static(slot_blocks(p.capacity), slots_per_block(p.capacity))
-        for k in range(ti.static(dealt_range(blocks))):  # blocks of slots dealt to the threads (engine.sim.schedule)
-            b = dealt(k, blocks)
-            if b < 0:
-                continue
-            for i in range(b * per, ti.min(b * per + per, p.capacity)):
-                if p.state[i] == SlotState.ALIVE:
-                    dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))
+        if p.state[i] == SlotState.ALIVE:
+            dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))

@@ -125,3 +125,17 @@ def dealt_row(k: ti.i32, rows: ti.template(), columns: ti.template()):
             dealt_row_index = _item(row // stride, rows)
         row = dealt_row_index
     return row, column
+
+
+@ti.func
+def each_slot(capacity: ti.template(), body: ti.template(), args: ti.template() = ()):
+    """``body(i, *args)`` for every slot ``i`` of a pool of ``capacity`` slots, the slots dealt in
+    blocks (:func:`slot_blocks`) and walked in order within each: a parallel loop at the top
+    level of the kernel that calls it. ``body`` is a ``@ti.func``, inlined; ``args`` passed as
+    they stand (a template stays a template)."""
+    blocks, per = ti.static(slot_blocks(capacity), slots_per_block(capacity))
+    for k in range(ti.static(dealt_range(blocks))):
+        b = dealt(k, blocks)
+        if b >= 0:
+            for i in range(b * per, ti.min(b * per + per, capacity)):
+                body(i, *args)
