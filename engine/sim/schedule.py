@@ -24,7 +24,7 @@ Each item is worked on by the same code whatever its iteration, so what a
 loop writes does not change, only which thread writes it: frames stay bit
 for bit the same for any thread count. Consecutive iterations of one thread
 land far apart, so an item should be work that lies together in memory: a
-block of pool slots (:func:`slot_blocks`), a tile, or an image row of spans
+block of pool slots (:func:`each_slot`), a tile, or an image row of spans
 (:func:`dealt_row`; dealing the 32-pixel spans singly made a tornado frame's
 shade and resolve, where every span is busy, twice as slow as dealing their
 rows). On a GPU, where every item has a thread of its own, nothing is
