@@ -11,9 +11,10 @@ from engine.build.system import System
 from engine.build.world import World, build
 from engine.errors import EmberError
 from engine.render import Bloom, Camera, CameraPath, Curve, Dot, Flipbook, Gradient, Hidden, Orbit, Sprite, Texture
-from engine.render.looks import Ball, Checker, Floor, Light, Mesh, Solid, Streak, Stripes, Surface, Tube
+from engine.render.looks import Checker, Floor, Light, Mesh, Solid, Streak, Stripes, Surface, Tube
+from engine.render.props import Ball, Box, Heightfield, MeshProp
 from engine.scene.spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
-from engine.sim.collide import BoxCollider, KillBox, Plane, SphereCollider
+from engine.sim.collide import BoxCollider, Contact, HeightfieldCollider, KillBox, MeshCollider, Plane, SphereCollider
 from engine.sim.distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from engine.sim.emit import Disk, MeshSurface, Point, Points, Segment, Sphere
 from engine.sim.emit.obj import load_obj
@@ -33,10 +34,11 @@ from engine.sim.springs import (
 )
 
 __all__ = [
-    "Air", "AlongNormal", "Attractor", "Ball", "Bloom", "BoxCollider", "Burst", "Camera", "CameraPath",
-    "Checker", "Choice", "Constant", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag", "EmberError",
-    "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Hidden", "InCone",
-    "Keyframes", "KillBox", "Light", "Mesh", "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation",
+    "Air", "AlongNormal", "Attractor", "Ball", "Bloom", "Box", "BoxCollider", "Burst", "Camera", "CameraPath",
+    "Checker", "Choice", "Constant", "Contact", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag",
+    "EmberError", "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Heightfield",
+    "HeightfieldCollider", "Hidden", "InCone", "Keyframes", "KillBox", "Light", "Mesh", "MeshCollider", "MeshProp",
+    "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation",
     "ParticleKind", "Pin", "Plane", "Point", "Points", "Repeller", "Scene", "Segment", "SelfCollision", "Solid",
     "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes",
     "Surface", "System", "Texture", "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid",

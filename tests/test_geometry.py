@@ -6,7 +6,8 @@ import pytest
 import engine
 from engine import Burst, Camera, Emitter, ParticleKind, Point, Scene, Sprite
 from engine.render.geometry import EMPTY, GeometryRenderer
-from engine.render.looks import Ball, Checker, Floor, Hidden, Light, Solid, Surface
+from engine.render.looks import Checker, Floor, Hidden, Light, Solid, Surface
+from engine.render.props import Ball
 from engine.sim.springs import Pin, SpringNetwork
 
 SIZE = 64

@@ -15,7 +15,8 @@ from engine import Burst, Camera, EmberError, Emitter, ParticleKind, Point, Scen
 from engine.app.discovery import load_scene, preset_names
 from engine.build.world import plan_attributes
 from engine.render import meshes
-from engine.render.looks import Ball, Light, Mesh, Solid
+from engine.render.looks import Light, Mesh, Solid
+from engine.render.props import Ball
 
 SIZE = 96
 RED, BLUE = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)

@@ -152,6 +152,8 @@ def estimate_bytes(scene: Scene, width: int, height: int, integrator: str | None
     if scene.gravitation is not None:
         total += layout_bytes(GravitationStage.layout(capacity, scene.gravitation))
     total += layout_bytes(MeshInstances.slot_layout(capacity, any(k.tumbles for k in scene.kinds)))
+    for collider in scene.all_colliders:  # a mesh's distance grid, a heightfield's heights
+        total += layout_bytes(collider.layout())
     topology = network_topology(scene)
     if topology is not None:
         total += layout_bytes(NetworkStage.layout(topology, scene.air))

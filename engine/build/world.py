@@ -123,6 +123,8 @@ class World:
                 kind = _with_attributes(kind, missing)
             initializers.append(compile_initializer(kind, index, self.pool, streams, self.seed))
         self._initializers = initializers
+        # Each collider's function once per world: a mesh or heightfield allocates its grid in it.
+        self._colliders = [c.collide_func() for c in scene.all_colliders]
         self.network_stage = self._network_stage()
         self.lifecycle = Lifecycle(self.pool, self.seed, self._events(streams, initializers),
                                    self._rules(streams, initializers))
@@ -146,7 +148,7 @@ class World:
         if geometry:
             offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
-                                             floor=scene.floor, balls=scene.props, kinds=scene.kinds,
+                                             floor=scene.floor, props=scene.props, kinds=scene.kinds,
                                              constants=constants,
                                              depth_read=any(k.visible for k in looks) or self.depth_layer)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
@@ -170,7 +172,7 @@ class World:
         if topology is None:
             return None
         environment = NetworkEnvironment(scene.gravity.acceleration, scene.air,
-                                         tuple(c.collide_func() for c in scene.colliders),
+                                         tuple(self._colliders),
                                          tuple(f.term() for f in scene.forces))
         return NetworkStage(self.pool, topology, environment, substeps=scene.substeps, dt=scene.dt,
                             integrator=self.integrator)
@@ -242,8 +244,8 @@ class World:
             drags.append(kind.drag.term(scene.air))
             names.append("drag (explicit while mild, exact sub-step when stiff)")
         names.append(f"integrate: {self.integrator.name}")
-        colliders = [c.collide_func() for c in scene.colliders] if kind.collides else []
-        names += [f"collide: {c.name}" for c in scene.colliders] if kind.collides else []
+        colliders = list(self._colliders) if kind.collides else []
+        names += [f"collide: {c.name}" for c in scene.all_colliders] if kind.collides else []
         return KindMotion(kind.name, self.integrator.particle_step_func(accelerations, drags),
                           colliders, kind.die_on_contact, records_contact(kind), names)
 

@@ -369,8 +369,10 @@ class UsdCache:
             e, h = scene.floor.extent, scene.floor.height
             props.append(("floor", np.array([(-e, h, -e), (-e, h, e), (e, h, e), (e, h, -e)]),
                           np.array([(0, 1, 2), (0, 2, 3)]), _pattern_color(scene.floor.pattern)))
-        for ball in scene.props:
-            props.append(("ball", *_sphere(ball.center, ball.radius), _pattern_color(ball.pattern)))
+        for prop in scene.props:
+            mesh = prop.drawn_mesh()  # a ball is ray-traced, so it has none: a UV sphere stands for it
+            shape = _sphere(prop.center, prop.radius) if mesh is None else (mesh.positions, mesh.triangles)
+            props.append((prop.name, *shape, _pattern_color(prop.pattern)))
         seen = set()
         for number, emitter in enumerate(scene.emitters):
             shape = emitter.shape

@@ -41,6 +41,8 @@ from engine.render.floor import FloorShader
 from engine.render.framebuffer import SPAN, Framebuffer, span_count
 from engine.render.instances import MeshInstances, check_ids, triangles_per_slot
 from engine.render.looks import Mesh, Surface, Tube
+from engine.render.prop_meshes import PropMeshes
+from engine.render.props import split_props
 from engine.render.view import NEAR, Raster, View, project, sample_ray
 from engine.sim import fields
 from engine.sim.pool import ParticlePool, SlotState
@@ -66,7 +68,9 @@ def check_scene(scene) -> None:
     """Refuse, before any field exists, a scene whose geometry would overflow the 32-bit primitive ids."""
     triangles = sum(len(n.triangles) for n in scene.networks if isinstance(n.look, Surface))
     segments = sum(len(n.segments) for n in scene.networks if isinstance(n.look, Tube))
-    check_ids(scene.capacity, triangles_per_slot(scene.kinds), BALL_BASE - len(scene.props) - triangles - segments)
+    balls, meshes = split_props(scene.props)
+    props = sum(len(m.triangles) for m in meshes)
+    check_ids(scene.capacity, triangles_per_slot(scene.kinds), BALL_BASE - len(balls) - triangles - segments - props)
 
 
 #: Samples per pixel side of the visibility buffer.
@@ -81,6 +85,7 @@ class GeometryRenderer:
         pool: node positions are ``pool.position[k]`` for node k.
         networks, offsets: the scene's networks and their first node indices.
         light: :class:`engine.render.looks.Light`.
+        props: the scene's props (:mod:`engine.render.props`): balls ray-traced, the rest as triangles.
         kinds: the scene's particle kinds; those with a Mesh look are drawn here.
         supersample: samples per pixel side (:data:`SUPERSAMPLE`: 4 samples per pixel).
         depth_read: whether sprites depth-test against ``sample_depth``; without
@@ -92,7 +97,7 @@ class GeometryRenderer:
     """
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
-                 balls=(), kinds=(), constants=None, supersample: int = SUPERSAMPLE, depth_read: bool = True,
+                 props=(), kinds=(), constants=None, supersample: int = SUPERSAMPLE, depth_read: bool = True,
                  count_shading: bool = False):
         self.pool = pool
         self.framebuffer = framebuffer
@@ -154,14 +159,19 @@ class GeometryRenderer:
             self.pixel_shadings = fields.scalar(ti.i32, (framebuffer.height, framebuffer.width))
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
+        balls, prop_meshes = split_props(props)
         # (centre, radius, pattern, solid): a solid ball is shaded once where it covers a whole pixel.
         self.balls = [(b.center, b.radius, b.pattern.color_func(), b.pattern.uniform) for b in balls]
         self.has_balls = bool(self.balls)
+        # The props' triangles take the ids after the tubes', the mesh particles' those after them.
+        self.has_props = bool(prop_meshes)
+        self.props = PropMeshes(prop_meshes, self.triangle_count + self.segment_count, self.raster) \
+            if self.has_props else None
+        props_end = self.props.end if self.has_props else self.triangle_count + self.segment_count
         self.has_meshes = any(isinstance(k.look, Mesh) for k in kinds)
         self.meshes = None
         if self.has_meshes:
-            self.meshes = MeshInstances(pool, kinds, self.triangle_count + self.segment_count,
-                                        BALL_BASE - len(self.balls), constants)
+            self.meshes = MeshInstances(pool, kinds, props_end, BALL_BASE - len(self.balls), constants)
         self.orients_meshes = self.has_meshes and self.meshes.any_rotates
         self.has_floor = floor is not None
         self.floor = FloorShader(floor, light, self.balls) if floor is not None else None
@@ -192,10 +202,6 @@ class GeometryRenderer:
                        (spec("raster_marks_before", ti.u8), spans)]
         return layout
 
-    @property
-    def active(self) -> bool:
-        return self.has_triangles or self.has_segments or self.has_floor or bool(self.balls) or self.has_meshes
-
     def stage_names(self) -> list[str]:
         names = ["render: floor (ray-plane, shaded per pixel; kept in the backdrop while the camera is still)"] \
             if self.has_floor else []
@@ -204,6 +210,8 @@ class GeometryRenderer:
             names.append(f"render: {self.triangle_count} triangles, depth-buffered, {self.ss ** 2}x supersampled")
         if self.has_segments:
             names.append(f"render: {self.segment_count} tube segments, depth-buffered")
+        if self.has_props:
+            names += self.props.stage_names()
         if self.has_meshes:
             names += self.meshes.stage_names()
         return names
@@ -285,6 +293,15 @@ class GeometryRenderer:
                 if (p.state[nodes[0]] == SlotState.ALIVE and p.state[nodes[1]] == SlotState.ALIVE
                         and p.state[nodes[2]] == SlotState.ALIVE):
                     self._fill_triangle(p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]], k, view)
+        if ti.static(self.has_props):
+            props = self.props
+            props.project(view)
+            for j in range(ti.static(dealt_range(props.count))):  # dealt, as the networks' triangles
+                k = dealt(j, props.count)
+                if k < 0:
+                    continue
+                w0, w1, w2 = props.corners(k)
+                self._fill_triangle(w0, w1, w2, props.first + k, view)
         if ti.static(self.has_meshes):
             m = self.meshes
             # One parallel loop over every (slot, triangle) pair of the mesh kinds, the slots dealt.
@@ -426,29 +443,23 @@ class GeometryRenderer:
         return albedo * (self.ambient + (1.0 - self.ambient) * diffuse)
 
     @ti.func
-    def _shade_triangle(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
-        """Triangle k lit at sample-grid point ``q``, its pattern box-filtered over ``footprint`` samples a side.
+    def _surface_uv(self, corners, uv0: vec2, uv1: vec2, uv2: vec2, q: vec2, footprint: ti.template()):
+        """At sample-grid point ``q`` of the triangle whose projected ``corners`` (x, y, depth a row) carry
+        ``uv0``, ``uv1``, ``uv2``: the perspective-correct corner weights (b_i / z_i, in proportion), the uv there, and
+        the half-size of the uv box that a ``footprint``-sided square of samples covers.
 
-        Perspective-correct: with w_i = b_i / z_i (b the screen barycentrics,
-        affine in q), uv = Σ w_i uv_i / Σ w_i, so d uv = Σ d w_i (uv_i - uv) / Σ w_i
-        (the quotient rule); the box is the bounding box of the footprint that
-        this linearisation maps a ``footprint``-sided square to, as for the floor.
+        With w_i = b_i / z_i (b the screen barycentrics, affine in q),
+        uv = Σ w_i uv_i / Σ w_i, so d uv = Σ d w_i (uv_i - uv) / Σ w_i (the
+        quotient rule); the box is the bounding box of the footprint that this
+        linearisation maps the square to, as for the floor.
         """
-        nodes = self.triangle_nodes[k]
-        corners = self.triangle_screen[k]  # as the rasteriser projected them this frame
         s0, z0 = vec2(corners[0, 0], corners[0, 1]), corners[0, 2]
         s1, z1 = vec2(corners[1, 0], corners[1, 1]), corners[1, 2]
         s2, z2 = vec2(corners[2, 0], corners[2, 1]), corners[2, 2]
         b, _ok = self._barycentric(s0, s1, s2, q)
         weights = vec3(b[0] / z0, b[1] / z1, b[2] / z2)
         total = weights.sum()
-        uv0, uv1, uv2 = self.node_uv[nodes[0]], self.node_uv[nodes[1]], self.node_uv[nodes[2]]
         uv = (uv0 * weights[0] + uv1 * weights[1] + uv2 * weights[2]) / total
-        n = (self.node_normal[nodes[0]] * weights[0] + self.node_normal[nodes[1]] * weights[1]
-             + self.node_normal[nodes[2]] * weights[2]).normalized(1e-20)
-        face = self.triangle_normal[k]  # (w1 − w0) × (w2 − w0)
-        if face.dot(view.eye - self.pool.position[nodes[0]]) * n.dot(face) < 0.0:
-            n = -n  # two-sided: light the side facing the camera
         # The screen gradients of b, from the edge functions of _barycentric.
         area = self._edge(s0, s1, s2)
         inverse_area = 1.0 / area if ti.abs(area) > 1e-12 else 0.0
@@ -458,11 +469,44 @@ class GeometryRenderer:
         duv_dx = ((uv0 - uv) * dw_dx[0] + (uv1 - uv) * dw_dx[1] + (uv2 - uv) * dw_dx[2]) / total
         duv_dy = ((uv0 - uv) * dw_dy[0] + (uv1 - uv) * dw_dy[1] + (uv2 - uv) * dw_dy[2]) / total
         half = (0.5 * footprint) * (ti.abs(duv_dx) + ti.abs(duv_dy))
+        return weights, uv, half
+
+    @ti.func
+    def _facing(self, n: vec3, face: vec3, corner: vec3, view: ti.template()) -> vec3:
+        """The shading normal ``n`` turned to the camera's side of the face ``face`` through ``corner`` [m]
+        (two-sided: a sheet is lit on the side it is seen from)."""
+        if face.dot(view.eye - corner) * n.dot(face) < 0.0:
+            n = -n
+        return n
+
+    @ti.func
+    def _shade_triangle(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+        """Network triangle k lit at sample-grid point ``q``, its pattern box-filtered over ``footprint``
+        samples a side (:meth:`_surface_uv`)."""
+        nodes = self.triangle_nodes[k]
+        uv0, uv1, uv2 = self.node_uv[nodes[0]], self.node_uv[nodes[1]], self.node_uv[nodes[2]]
+        # The corners as the rasteriser projected them this frame.
+        weights, uv, half = self._surface_uv(self.triangle_screen[k], uv0, uv1, uv2, q, footprint)
+        n = (self.node_normal[nodes[0]] * weights[0] + self.node_normal[nodes[1]] * weights[1]
+             + self.node_normal[nodes[2]] * weights[2]).normalized(1e-20)
+        n = self._facing(n, self.triangle_normal[k], self.pool.position[nodes[0]], view)
         albedo = vec3(0.0)
         for look, filtered in ti.static(enumerate(self.surface_filtered)):
             if self.triangle_look[k] == look:
                 albedo = filtered(uv - half, uv + half)
         return self._lit(albedo, n)
+
+    @ti.func
+    def _shade_prop(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+        """Prop triangle k lit at sample-grid point ``q``, as a network triangle (:meth:`_shade_triangle`)."""
+        props = self.props
+        nodes = props.triangle[k]
+        weights, uv, half = self._surface_uv(props.screen[k], props.uv[nodes[0]], props.uv[nodes[1]],
+                                             props.uv[nodes[2]], q, footprint)
+        n = (props.normal[nodes[0]] * weights[0] + props.normal[nodes[1]] * weights[1]
+             + props.normal[nodes[2]] * weights[2]).normalized(1e-20)
+        n = self._facing(n, props.face[k], props.vertex[nodes[0]], view)
+        return self._lit(props.albedo(k, uv - half, uv + half), n)
 
     @ti.func
     def _shade_mesh(self, primitive: ti.i32, q: vec2, view: ti.template()) -> vec3:
@@ -733,6 +777,9 @@ class GeometryRenderer:
         if ti.static(self.has_segments):
             if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
                 out = True
+        if ti.static(self.has_props):
+            if self.props.first <= primitive < self.props.end:
+                out = True
         if ti.static(self.has_meshes):
             if self.meshes.first <= primitive < self.meshes.end:
                 out = True
@@ -757,7 +804,8 @@ class GeometryRenderer:
 
     @ti.func
     def _joined(self, a: ti.i32, b: ti.i32) -> bool:
-        """Whether primitives ``a`` and ``b`` are triangles that share an edge (two nodes).
+        """Whether primitives ``a`` and ``b`` are triangles of one network, or of the props, that share an
+        edge (two nodes or vertices).
 
         Two such triangles are one smooth piece of their surface, with the same
         uv and normal along the edge, so a pixel that only they cover has no edge
@@ -773,11 +821,15 @@ class GeometryRenderer:
                     if na[i] == nb[j]:
                         shared += 1
                 out = shared >= 2
+        if ti.static(self.has_props):
+            props = self.props
+            if props.first <= a < props.end and props.first <= b < props.end:
+                out = props.shares_edge(a - props.first, b - props.first)
         return out
 
     @ti.func
     def _shade_primitive(self, primitive: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
-        """A triangle, tube or mesh facet lit at sample-grid point ``q`` (black for anything else)."""
+        """A triangle, tube, prop triangle or mesh facet lit at sample-grid point ``q`` (black for anything else)."""
         color = vec3(0.0)
         if ti.static(self.has_triangles):
             if 0 <= primitive < self.triangle_count:
@@ -785,6 +837,9 @@ class GeometryRenderer:
         if ti.static(self.has_segments):
             if self.triangle_count <= primitive < self.triangle_count + self.segment_count:
                 color = self._shade_segment(primitive - self.triangle_count, q, view)
+        if ti.static(self.has_props):
+            if self.props.first <= primitive < self.props.end:
+                color = self._shade_prop(primitive - self.props.first, q, view, footprint)
         if ti.static(self.has_meshes):
             if self.meshes.first <= primitive < self.meshes.end:
                 color = self._shade_mesh(primitive, q, view)

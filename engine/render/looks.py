@@ -460,22 +460,3 @@ class Floor:
             raise EmberError(f"Floor.pattern must be one of {', '.join(p.__name__ for p in PATTERNS)}")
         checks.positive("floor.tile", self.tile)
         checks.positive("floor.extent", self.extent)
-
-
-@checks.suggest_keywords
-@dataclass(frozen=True)
-class Ball:
-    """A sphere drawn in the scene (a prop: drawing only; collisions come from colliders).
-
-    The pattern's uv is longitude and latitude, each over [0, 1].
-    """
-
-    center: tuple[float, float, float]
-    radius: float
-    pattern: object = field(default_factory=lambda: Solid((0.7, 0.7, 0.72)))
-
-    def __post_init__(self):
-        object.__setattr__(self, "center", checks.vec3("ball.center", self.center))
-        checks.positive("ball.radius", self.radius)
-        if not isinstance(self.pattern, PATTERNS):
-            raise EmberError(f"Ball.pattern must be one of {', '.join(p.__name__ for p in PATTERNS)}")

@@ -20,7 +20,8 @@ from engine import checks
 from engine.errors import EmberError
 from engine.render.bloom import Bloom
 from engine.render.camera import CAMERAS, Camera
-from engine.render.looks import LOOKS, NETWORK_LOOKS, Ball, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
+from engine.render.looks import LOOKS, NETWORK_LOOKS, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
+from engine.render.props import PROPS
 from engine.sim.collide import COLLIDERS, KillBox
 from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
 from engine.sim.emit.orbit import OrbitingDisk
@@ -349,7 +350,10 @@ class Scene:
         light: the directional light that shades geometry.
         floor: a ground drawn under the scene (drawing only: collisions come
             from ``colliders``).
-        props: shapes drawn in the scene (:class:`Ball`), drawing only.
+        props: solid shapes drawn in the scene (:mod:`engine.render.props`:
+            :class:`Ball`, :class:`Box`, :class:`Heightfield`,
+            :class:`MeshProp`); one made with ``collide=`` is a collider too,
+            after ``colliders`` in :attr:`all_colliders`.
         camera: a still :class:`Camera`, an :class:`Orbit` or a :class:`CameraPath`.
         bloom: a glow around the brightest light (:class:`Bloom`), or ``None``.
     """
@@ -403,6 +407,9 @@ class Scene:
             object.__setattr__(self, "background_top", checks.vec3("background_top", self.background_top))
         for label in ("kinds", "emitters", "colliders", "forces", "networks", "props"):
             object.__setattr__(self, label, tuple(getattr(self, label)))
+        for prop in self.props:
+            if not isinstance(prop, PROPS):
+                raise EmberError(f"props must be one of {', '.join(c.__name__ for c in PROPS)}, got {prop!r}")
         names = [k.name for k in self.kinds]
         if not names:
             raise EmberError(f"scene {self.name!r} has no particle kinds")
@@ -426,9 +433,6 @@ class Scene:
             if not isinstance(force, FORCE_FIELDS):
                 raise EmberError(f"forces must be one of {', '.join(f.__name__ for f in FORCE_FIELDS)}, got {force!r}")
         self._check_gravitation()
-        for prop in self.props:
-            if not isinstance(prop, Ball):
-                raise EmberError(f"props must hold Ball values, got {prop!r}")
         for collider in self.colliders:
             if not isinstance(collider, COLLIDERS):
                 raise EmberError(f"colliders must be one of {', '.join(c.__name__ for c in COLLIDERS)}, "
@@ -471,8 +475,16 @@ class Scene:
         """Names of the kinds whose particles are spring-network nodes."""
         return {n.kind for n in self.networks}
 
+    @property
+    def all_colliders(self) -> tuple:
+        """What particles and nodes collide with: :attr:`colliders`, then each prop made with ``collide=``."""
+        return self.colliders + tuple(p.collider() for p in self.props if p.collides)
+
     def _check_contact_collider(self, owner: str, name: str) -> None:
-        names = [c.name for c in self.colliders]
+        names = [c.name for c in self.all_colliders]
+        if name not in names and name in {p.name for p in self.props}:
+            raise EmberError(f"{owner} contact rule names {name!r}: {name!r} is a prop that does not collide; "
+                             f"give it collide=True")
         if name not in names:
             raise EmberError(f"{owner} contact rule names unknown collider {name!r}"
                              f"{checks.did_you_mean(name, names) or ';'} colliders: {', '.join(names) or 'none'}")
@@ -484,7 +496,7 @@ class Scene:
         """The bits of the ``contact`` attribute that fire contact ``rule`` (every bit: no filter)."""
         if not rule.colliders:
             return (1 << CONTACT_BITS) - 1
-        return sum(1 << k for k, c in enumerate(self.colliders) if c.name in rule.colliders)
+        return sum(1 << k for k, c in enumerate(self.all_colliders) if c.name in rule.colliders)
 
     def _check_kind(self, owner: str, name: str, spec=None) -> None:
         """Raise unless ``name`` is one of the kinds; ``spec`` (an emitter or rule) says where it was made."""

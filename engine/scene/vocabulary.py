@@ -9,7 +9,6 @@ from engine.render.bloom import Bloom
 from engine.render.camera import Camera, CameraPath, Orbit
 from engine.render.curves import Curve, Gradient
 from engine.render.looks import (
-    Ball,
     Checker,
     Dot,
     Floor,
@@ -23,9 +22,10 @@ from engine.render.looks import (
     Surface,
     Tube,
 )
+from engine.render.props import Ball, Box, Heightfield, MeshProp
 from engine.render.textures import Flipbook, Texture
 from engine.scene.spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
-from engine.sim.collide import BoxCollider, KillBox, Plane, SphereCollider
+from engine.sim.collide import BoxCollider, Contact, HeightfieldCollider, KillBox, MeshCollider, Plane, SphereCollider
 from engine.sim.distributions import AlongNormal, Choice, Constant, Directional, Gaussian, InCone, OnSphere, Uniform
 from engine.sim.emit.orbit import OrbitingDisk
 from engine.sim.emit.shapes import Disk, MeshSurface, Point, Points, Segment, Sphere
@@ -34,9 +34,10 @@ from engine.sim.springs.network import Keyframes, Oscillation, Pin, SpringLayer,
 from engine.sim.springs.self_collision import SelfCollision
 
 SPEC_CLASSES = (
-    Air, AlongNormal, Attractor, Ball, Bloom, BoxCollider, Burst, Camera, CameraPath, Checker, Choice, Constant,
-    CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian, Gradient, Gravitation,
-    Gravity, Hidden, InCone, Keyframes, KillBox, Light, Mesh, MeshSurface, OnSphere, Orbit, OrbitingDisk,
+    Air, AlongNormal, Attractor, Ball, Bloom, Box, BoxCollider, Burst, Camera, CameraPath, Checker, Choice,
+    Constant, Contact, CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian,
+    Gradient, Gravitation, Gravity, Heightfield, HeightfieldCollider, Hidden, InCone, Keyframes, KillBox, Light,
+    Mesh, MeshCollider, MeshProp, MeshSurface, OnSphere, Orbit, OrbitingDisk,
     Oscillation, ParticleKind, Pin, Plane, Point, Points, Repeller, Scene, Segment, SelfCollision, Solid, Spawn,
     Sphere, SphereCollider, SpringLayer, SpringNetwork, Sprite, Streak, Stripes, Surface, Texture, Trail, Tube,
     Uniform, Vortex,

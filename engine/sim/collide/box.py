@@ -37,6 +37,10 @@ class BoxCollider:
         object.__setattr__(self, "friction", checks.unit_interval("box.friction", self.friction))
         object.__setattr__(self, "margin", checks.non_negative("box.margin", self.margin))
 
+    def layout(self) -> list:
+        """No fields: the shape is a few constants in the kernel."""
+        return []
+
     def collide_func(self):
         """``collide(x, v) -> (x, v, hit: i32)``."""
         pad = self.margin

@@ -33,6 +33,10 @@ class Plane:
         object.__setattr__(self, "elasticity", checks.unit_interval("plane.elasticity", self.elasticity))
         object.__setattr__(self, "friction", checks.unit_interval("plane.friction", self.friction))
 
+    def layout(self) -> list:
+        """No fields: the shape is a few constants in the kernel."""
+        return []
+
     def collide_func(self):
         """``collide(x, v) -> (x, v, hit: i32)`` with x [m], v [m/s]."""
         point, normal, e, mu = self.point, self.normal, self.elasticity, self.friction

@@ -8,9 +8,17 @@ at most μ |j|, so a fast slide slows by μ (1 + e) |v_close| and a slow one
 stops. The position is mirrored back out scaled by e: a full mirror at e = 1
 (the seed's ``r.y = y0 − r.y``), a projection onto the surface at e = 0, so
 the correction never adds energy.
+
+:class:`Contact` holds the three numbers a drawn prop collides with
+(elasticity, friction and margin), where a collider spec has them as fields.
 """
 
+from dataclasses import dataclass
+
 import taichi as ti
+
+from engine import checks
+from engine.errors import EmberError
 
 vec3 = ti.math.vec3
 
@@ -32,3 +40,35 @@ def respond(x: vec3, v: vec3, n: vec3, depth: float, e: float, mu: float):
             keep = ti.max(0.0, 1.0 - mu * (1.0 + e) * (-v_close) / slide)
         v = v_tangent * keep - e * v_normal
     return x, v
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Contact:
+    """How a drawn prop collides: the parameters of :func:`respond`.
+
+    Attributes:
+        elasticity: e in [0, 1]; 0 stops the normal motion, 1 bounces fully.
+        friction: Coulomb coefficient μ in [0, 1].
+        margin: [m] the surface is padded by (cloth keeps a thickness away).
+    """
+
+    elasticity: float = 0.2
+    friction: float = 0.5
+    margin: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "elasticity", checks.unit_interval("collide.elasticity", self.elasticity))
+        object.__setattr__(self, "friction", checks.unit_interval("collide.friction", self.friction))
+        object.__setattr__(self, "margin", checks.non_negative("collide.margin", self.margin))
+
+
+def contact(name: str, value) -> "Contact | None":
+    """A prop's ``collide`` value as a :class:`Contact`: ``True`` is the default one, ``False`` or ``None`` none."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return Contact()
+    if not isinstance(value, Contact):
+        raise EmberError(f"{name} must be True, False or a Contact(elasticity, friction, margin), got {value!r}")
+    return value

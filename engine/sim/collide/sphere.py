@@ -29,6 +29,10 @@ class SphereCollider:
         object.__setattr__(self, "friction", checks.unit_interval("sphere.friction", self.friction))
         object.__setattr__(self, "margin", checks.non_negative("sphere.margin", self.margin))
 
+    def layout(self) -> list:
+        """No fields: the shape is a few constants in the kernel."""
+        return []
+
     def collide_func(self):
         """``collide(x, v) -> (x, v, hit: i32)``."""
         center, reach, e, mu = self.center, self.radius + self.margin, self.elasticity, self.friction
