@@ -41,7 +41,7 @@ def _look_tables(world) -> int:
     floor's fade table, the seed."""
     total = _field_bytes(world.appearance) + _field_bytes(world)
     if world.geometry is not None:
-        per_pixel = {spec.name for spec, _ in GeometryRenderer.sample_layout(1, 1, floor=True)}
+        per_pixel = {spec.name for spec, _ in GeometryRenderer.sample_layout(1, 1, still=True, static=True)}
         total += _field_bytes(world.geometry, per_pixel)
         if world.geometry.floor is not None:
             total += _field_bytes(world.geometry.floor)

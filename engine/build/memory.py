@@ -173,7 +173,8 @@ def _image_bytes(scene: Scene, width: int, height: int) -> int:
     geometry, over = has_geometry(scene), has_translucent(scene)
     total = layout_bytes(Framebuffer.layout(width, height, geometry, over))
     if geometry:
-        total += layout_bytes(GeometryRenderer.sample_layout(width, height, floor=scene.floor is not None))
+        still, static = scene.floor is not None or bool(scene.props), bool(scene.props)
+        total += layout_bytes(GeometryRenderer.sample_layout(width, height, still=still, static=static))
     if over:
         total += layout_bytes(TranslucentRenderer.layout(scene.capacity, width, height, has_reducible(scene)))
     if scene.bloom is not None:

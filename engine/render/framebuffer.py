@@ -17,7 +17,7 @@ and the translucent pass mark the row spans they light (:meth:`Framebuffer.mark`
 so spans nothing lit are passed over without reading the accumulator or the
 translucent layer; all of them are read where the opaque layer covers the
 frame, since its pass writes every pixel, except where the still floor lies
-in the backdrop (``attach_still_layer``).
+in the backdrop with the props (``attach_still_layer``).
 """
 
 
@@ -136,9 +136,9 @@ class Framebuffer:
         return layout
 
     def attach_still_layer(self, layer) -> None:
-        """Let ``layer`` (a :class:`engine.render.geometry.GeometryRenderer` with a floor) draw what does
-        not move into the backdrop: while ``layer.cached``, the backdrop holds the floor, seen from
-        ``layer.view``, and the resolve draws only the spans ``layer`` marks in ``lit``."""
+        """Let ``layer`` (a :class:`engine.render.geometry.GeometryRenderer` with a floor or props) draw
+        what does not move into the backdrop: while ``layer.cached``, the backdrop holds the still scene,
+        seen from ``layer.view``, and the resolve draws only the spans ``layer`` marks in ``lit``."""
         self.still_layer = layer
 
     def attach_bloom(self, bloom) -> None:
@@ -247,7 +247,7 @@ class Framebuffer:
             self.frame = frame
 
     def _backdrop_for(self, bottom, top, exposure: float, transparent: bool, still: bool = False) -> np.ndarray:
-        """The image of the background alone (and, ``still``, of the still layer's floor over it), made
+        """The image of the background alone (and, ``still``, of the still layer's floor and props over it), made
         again only when what it depends on changes."""
         key = (tuple(float(c) for c in bottom), tuple(float(c) for c in top), float(exposure), bool(transparent),
                self.still_layer.still_version if still else None)
@@ -290,10 +290,10 @@ class Framebuffer:
     @ti.kernel
     def _paint_still(self, layer: ti.template(), view: View, bottom: vec3, top: vec3, exposure: float,
                      image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
-        """Draw ``layer``'s floor over the background of an opaque backdrop, each pixel as
-        :meth:`_resolve_pixel` would with nothing else in it."""
+        """Draw ``layer``'s still scene (floor, props) over the background of an opaque backdrop, each
+        pixel as :meth:`_resolve_pixel` would with nothing else in it."""
         for y, x in ti.ndrange(self.height, self.width):
-            color, coverage = layer.floor_light(y, x, view)
+            color, coverage = layer.still_light(y, x, view)
             light = vec3(0.0)
             light += color
             through = 1.0 - coverage

@@ -148,8 +148,12 @@ class GeometryRenderer:
             fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
         self.node_uv = fields.vector(2, float, len(uvs))
         fields.fill(self.node_uv, uvs)
+        balls, prop_meshes = split_props(props)
+        # What does not move (the floor, props and balls) is kept while the camera is still (see draw).
+        self.has_static = bool(balls) or bool(prop_meshes)
+        self.caches_still = floor is not None or self.has_static
         fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample,
-                                                 floor=floor is not None))
+                                                 still=self.caches_still, static=self.has_static))
         # Every key is empty between frames: the shade pass resets each key it reads, so
         # no pass clears the buffer; a new buffer starts empty.
         samples = (framebuffer.height * supersample, framebuffer.width * supersample)
@@ -159,7 +163,6 @@ class GeometryRenderer:
             self.pixel_shadings = fields.scalar(ti.i32, (framebuffer.height, framebuffer.width))
         self.has_triangles = self.triangle_count > 0
         self.has_segments = self.segment_count > 0
-        balls, prop_meshes = split_props(props)
         # (centre, radius, pattern, solid): a solid ball is shaded once where it covers a whole pixel.
         self.balls = [(b.center, b.radius, b.pattern.color_func(), b.pattern.uniform) for b in balls]
         self.has_balls = bool(self.balls)
@@ -179,27 +182,31 @@ class GeometryRenderer:
         self.pixel_raster = Raster(framebuffer.width, framebuffer.height)
         # Each ball's bounding rectangle of samples this frame: x0, y0, x1, y1.
         self.ball_box = fields.vector(4, ti.i32, max(len(self.balls), 1))
-        # The still floor (see draw): which pixels held a primitive last frame, so must get
-        # their floor back once empty; the framebuffer's backdrop holds the rest.
-        self.caches_floor = self.has_floor
-        if self.caches_floor:  # its floor_dirty is in the sample layout
+        # The still scene (see draw): which pixels held a moving primitive last frame, so must get
+        # the still scene back once empty; the framebuffer's backdrop holds the rest.
+        if self.caches_still:  # its floor_dirty is in the sample layout
             framebuffer.attach_still_layer(self)
-        self.cached = False  # whether the last draw used the still floor
-        self.still_version = 0  # counts the changes of the still floor's view, for the backdrop
+        self.cached = False  # whether the last draw used the still scene
+        self.still_version = 0  # counts the changes of the still scene's view, for the backdrop
         self.view = None  # the View of the last draw
 
     @staticmethod
-    def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE, floor: bool = False) -> list:
-        """The visibility buffer of a ``width`` × ``height`` image: each sample's key and depth; with a
-        ``floor``, what the still floor (:meth:`draw`) keeps: each pixel's mark that it must get its floor
-        back, and each row span's marks that the rasteriser reached it this frame and the frame before."""
+    def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE, still: bool = False,
+                      static: bool = False) -> list:
+        """The visibility buffer of a ``width`` × ``height`` image: each sample's key and depth; where
+        something does not move (``still``: a floor or props), what the still scene (:meth:`draw`) keeps:
+        each pixel's mark that it must get the still scene back, and each row span's marks that the
+        rasteriser reached it this frame and the frame before; with props or balls (``static``), their
+        own buffer of keys."""
         samples = (height * supersample, width * supersample)
         spec = fields.FieldSpec
         layout = [(spec("visibility", ti.u64), samples), (spec("sample_depth", float), samples)]
-        if floor:
+        if still:
             spans = (height, span_count(width))
             layout += [(spec("floor_dirty", ti.u8), (height, width)), (spec("raster_marks", ti.u8), spans),
                        (spec("raster_marks_before", ti.u8), spans)]
+        if static:
+            layout.append((spec("static_visibility", ti.u64), samples))
         return layout
 
     def stage_names(self) -> list[str]:
@@ -249,26 +256,20 @@ class GeometryRenderer:
     # -- pass 1: visibility -------------------------------------------------
 
     @ti.kernel
-    def rasterize(self, view: View):
-        """Fill the visibility buffer with the nearest primitive of every sample."""
+    def rasterize(self, view: View, cached: ti.i32):
+        """Fill the visibility buffer with the nearest primitive of every sample.
+
+        ``cached`` (the camera still, :meth:`draw`): the props and balls are in
+        the static buffer already (:meth:`rasterize_static`), and are left out.
+        """
         p = self.pool
         if ti.static(self.orients_meshes):
             each_slot(p.capacity, self.meshes.orient)  # each mesh particle's rotation, once per frame
-        for b, ball in ti.static(enumerate(self.balls)):
-            self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
         # The floor is not drawn here: the shade pass meets each pixel's ray with its plane.
-        # Nor is the buffer cleared: the last shade pass left every key empty. Each
-        # ball fills only its own rectangle; one loop per ball, so a plain min is race-free.
-        for b, ball in ti.static(enumerate(self.balls)):
-            box = self.ball_box[b]
-            x0, y0 = ti.max(box[0], 0), ti.max(box[1], 0)
-            x1, y1 = ti.min(box[2], self.width - 1), ti.min(box[3], self.height - 1)
-            for y in range(y0, y1 + 1):
-                self._mark_samples(y, x0, x1)
-            for y, x in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
-                t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
-                if t > 0.0:
-                    self.visibility[y, x] = ti.min(self.visibility[y, x], self._key(t, BALL_BASE - b))
+        # Nor is the buffer cleared: the last shade pass left every key empty.
+        if ti.static(self.has_static):
+            if not cached:
+                self._rasterize_props(view, self.visibility, True)
         if ti.static(self.has_triangles):
             for k in range(self.triangle_count):
                 nodes = self.triangle_nodes[k]
@@ -292,16 +293,8 @@ class GeometryRenderer:
                 nodes = self.triangle_nodes[k]
                 if (p.state[nodes[0]] == SlotState.ALIVE and p.state[nodes[1]] == SlotState.ALIVE
                         and p.state[nodes[2]] == SlotState.ALIVE):
-                    self._fill_triangle(p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]], k, view)
-        if ti.static(self.has_props):
-            props = self.props
-            props.project(view)
-            for j in range(ti.static(dealt_range(props.count))):  # dealt, as the networks' triangles
-                k = dealt(j, props.count)
-                if k < 0:
-                    continue
-                w0, w1, w2 = props.corners(k)
-                self._fill_triangle(w0, w1, w2, props.first + k, view)
+                    self._fill_triangle(p.position[nodes[0]], p.position[nodes[1]], p.position[nodes[2]], k, view,
+                                        self.visibility, True)
         if ti.static(self.has_meshes):
             m = self.meshes
             # One parallel loop over every (slot, triangle) pair of the mesh kinds, the slots dealt.
@@ -311,7 +304,7 @@ class GeometryRenderer:
                     continue
                 drawn, w0, w1, w2 = m.corners(i, t, view.eye)
                 if drawn:
-                    self._fill_triangle(w0, w1, w2, m.first + i * m.per_slot + t, view)
+                    self._fill_triangle(w0, w1, w2, m.first + i * m.per_slot + t, view, self.visibility, True)
         if ti.static(self.has_segments):
             for j in range(ti.static(dealt_range(self.segment_count))):  # dealt, as the triangles
                 k = dealt(j, self.segment_count)
@@ -342,10 +335,45 @@ class GeometryRenderer:
                                     ti.atomic_min(self.visibility[py, px], key)
 
     @ti.func
+    def _rasterize_props(self, view: ti.template(), target: ti.template(), marks: ti.template()):
+        """The balls and the props' triangles into ``target`` (the visibility buffer or the static one),
+        marking the row spans they reach where ``marks``."""
+        for b, ball in ti.static(enumerate(self.balls)):
+            self.ball_box[b] = self._ball_box(vec3(ball[0]), ball[1], view)
+        # Each ball fills only its own rectangle; one loop per ball, so a plain min is race-free.
+        for b, ball in ti.static(enumerate(self.balls)):
+            box = self.ball_box[b]
+            x0, y0 = ti.max(box[0], 0), ti.max(box[1], 0)
+            x1, y1 = ti.min(box[2], self.width - 1), ti.min(box[3], self.height - 1)
+            if ti.static(marks):
+                for y in range(y0, y1 + 1):
+                    self._mark_samples(y, x0, x1)
+            for y, x in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
+                t = self._ball_distance(y, x, vec3(ball[0]), ball[1], view)
+                if t > 0.0:
+                    target[y, x] = ti.min(target[y, x], self._key(t, BALL_BASE - b))
+        if ti.static(self.has_props):
+            props = self.props
+            props.project(view)
+            for j in range(ti.static(dealt_range(props.count))):  # dealt, as the networks' triangles
+                k = dealt(j, props.count)
+                if k < 0:
+                    continue
+                w0, w1, w2 = props.corners(k)
+                self._fill_triangle(w0, w1, w2, props.first + k, view, target, marks)
+
+    @ti.kernel
+    def rasterize_static(self, view: View):
+        """The static buffer anew: the props and balls alone, seen from ``view`` (see :meth:`draw`)."""
+        for y, x in self.static_visibility:
+            self.static_visibility[y, x] = ti.u64(EMPTY)
+        self._rasterize_props(view, self.static_visibility, False)
+
+    @ti.func
     def _mark_samples(self, py: ti.i32, x0: ti.i32, x1: ti.i32):
         """Mark the row spans holding samples ``x0`` to ``x1`` of sample row ``py`` as reached this frame
         (for the still floor's :meth:`shade`; every thread that marks writes the same 1)."""
-        if ti.static(self.caches_floor):
+        if ti.static(self.caches_still):
             if x0 <= x1:
                 s = ti.static(self.ss)
                 for span in range(self.framebuffer.span_of(x0 // s), self.framebuffer.span_of(x1 // s) + 1):
@@ -366,8 +394,10 @@ class GeometryRenderer:
         return x_min, x_max
 
     @ti.func
-    def _fill_triangle(self, w0: vec3, w1: vec3, w2: vec3, primitive: ti.i32, view: ti.template()):
-        """Rasterise a world-space triangle into the visibility buffer, one span of samples per row.
+    def _fill_triangle(self, w0: vec3, w1: vec3, w2: vec3, primitive: ti.i32, view: ti.template(),
+                       target: ti.template(), marks: ti.template()):
+        """Rasterise a world-space triangle into ``target`` (a buffer of keys), one span of samples per row,
+        marking the row spans it reaches where ``marks``.
 
         A row's span is where all three edge functions are non-negative (Pineda,
         "A Parallel Algorithm for Polygon Rasterization", SIGGRAPH 1988), so no
@@ -393,12 +423,13 @@ class GeometryRenderer:
                 x_min, x_max = self._clip_span(s0, s1, sign, y, x_min, x_max)
                 first = ti.max(ti.i32(ti.ceil(x_min - SPAN_SLACK - 0.5)), ti.i32(lo.x))
                 last = ti.min(ti.i32(ti.floor(x_max + SPAN_SLACK - 0.5)), ti.i32(hi.x))
-                self._mark_samples(py, first, last)
+                if ti.static(marks):
+                    self._mark_samples(py, first, last)
                 for px in range(first, last + 1):
                     inverse_depth = 1.0 / z0 + gradient.dot(vec2(px + 0.5, y) - s0)
                     key = self._key(1.0 / ti.max(inverse_depth, 1e-30), primitive)
-                    if key < self.visibility[py, px]:  # keys only fall: skipping a nearer one's atomic is exact
-                        ti.atomic_min(self.visibility[py, px], key)
+                    if key < target[py, px]:  # keys only fall: skipping a nearer one's atomic is exact
+                        ti.atomic_min(target[py, px], key)
 
     @ti.func
     def _ball_box(self, centre: vec3, radius: float, view: ti.template()):
@@ -588,7 +619,7 @@ class GeometryRenderer:
             if y < 0:
                 continue
             busy = 1
-            if ti.static(self.caches_floor and not self.counts_shading):
+            if ti.static(self.caches_still and not self.counts_shading):
                 reached, reached_before = self.raster_marks[y, span], self.raster_marks_before[y, span]
                 if reached_before != reached:
                     self.raster_marks_before[y, span] = reached
@@ -605,23 +636,20 @@ class GeometryRenderer:
         """Shade output pixel (y, x) from its samples and the floor (see :meth:`shade`)."""
         fb = self.framebuffer
         s = ti.static(self.ss)
-        # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
-        origin, step_x, step_y = self._pixel_steps(view)
-        ray = sample_ray(view, self.pixel_raster, y, x)
         keys = ti.Vector([ti.u64(EMPTY)] * (s * s), dt=ti.u64)
-        empty = True
+        empty = True  # of moving primitives: the still ones are in the backdrop while cached
         for sy, sx in ti.static(ti.ndrange(s, s)):
             key = self.visibility[y * s + sy, x * s + sx]
-            keys[sy * s + sx] = key
             if key != ti.u64(EMPTY):
                 empty = False
                 # Reset for the next rasterise: no pass clears the buffer.
                 self.visibility[y * s + sy, x * s + sx] = ti.u64(EMPTY)
-        color = vec3(0.0)
-        coverage = 0.0
-        shadings = 0
-        restore = True  # whether an empty pixel's floor must be written (else it holds it already)
-        if ti.static(self.caches_floor):
+            if ti.static(self.has_static):
+                if cached:
+                    key = ti.min(key, self.static_visibility[y * s + sy, x * s + sx])
+            keys[sy * s + sx] = key
+        restore = True  # whether an empty pixel must be drawn (else it holds the still scene already)
+        if ti.static(self.caches_still):
             if cached:
                 restore = self.floor_dirty[y, x] != 0
                 if empty:
@@ -629,17 +657,44 @@ class GeometryRenderer:
                         self.floor_dirty[y, x] = ti.u8(0)
                 elif not restore:
                     self.floor_dirty[y, x] = ti.u8(1)
+        if restore or not empty:
+            color, coverage, shadings = self._light(y, x, keys, view, True)
+            fb.geometry_color[y, x] = color
+            fb.geometry_coverage[y, x] = coverage
+            if ti.static(self.counts_shading):
+                self.pixel_shadings[y, x] = shadings
+        elif ti.static(self.counts_shading):
+            self.pixel_shadings[y, x] = 0
+        if ti.static(self.caches_still):
+            if cached and not empty:  # the resolve must draw this span: the backdrop shows the still scene here
+                fb.lit[y, fb.span_of(x)] = ti.u8(1)
+
+    @ti.func
+    def _light(self, y: ti.i32, x: ti.i32, keys, view: ti.template(), write_depth: ti.template()):
+        """Output pixel (y, x)'s light (premultiplied by coverage), coverage and number of surface
+        shadings, from its samples' ``keys`` and the floor; where ``write_depth`` (and sprites read
+        it), each sample's depth into ``sample_depth``."""
+        s = ti.static(self.ss)
+        # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
+        origin, step_x, step_y = self._pixel_steps(view)
+        ray = sample_ray(view, self.pixel_raster, y, x)
+        empty = True
+        for i in ti.static(range(s * s)):
+            if keys[i] != ti.u64(EMPTY):
+                empty = False
+        color = vec3(0.0)
+        coverage = 0.0
+        shadings = 0
         if empty:
-            if restore:
-                color, coverage, t = self._floor_pixel(ray, origin, step_x, step_y)
-                if ti.static(self.depth_read):
-                    for sy, sx in ti.static(ti.ndrange(s, s)):
-                        depth = 3.0e38
-                        if ti.static(self.has_floor):
-                            if t > 0.0:
-                                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                                depth = self.floor.distance(cell, origin)
-                        self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
+            color, coverage, t = self._floor_pixel(ray, origin, step_x, step_y)
+            if ti.static(self.depth_read and write_depth):
+                for sy, sx in ti.static(ti.ndrange(s, s)):
+                    depth = 3.0e38
+                    if ti.static(self.has_floor):
+                        if t > 0.0:
+                            cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                            depth = self.floor.distance(cell, origin)
+                    self.sample_depth[y * s + sy, x * s + sx] = depth if depth > 0.0 else 3.0e38
         else:
             primitive = ti.cast(keys[0] & ti.u64(0xFFFFFFFF), ti.i32)
             once = self._shades_once(primitive)
@@ -666,7 +721,7 @@ class GeometryRenderer:
                             color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball))
                 coverage = 1.0
                 shadings = 1
-                if ti.static(self.depth_read):
+                if ti.static(self.depth_read and write_depth):
                     for sy, sx in ti.static(ti.ndrange(s, s)):
                         self.sample_depth[y * s + sy, x * s + sx] = self._key_depth(keys[sy * s + sx])
             else:
@@ -699,18 +754,11 @@ class GeometryRenderer:
                                 color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
                                                           * depth)
                         color += self._shade_primitive(primitive, q, view, 1)
-                    if ti.static(self.depth_read):
+                    if ti.static(self.depth_read and write_depth):
                         self.sample_depth[py, px] = depth
                 color /= s * s
                 coverage = covered / (s * s)
-        if restore or not empty:
-            fb.geometry_color[y, x] = color
-            fb.geometry_coverage[y, x] = coverage
-        if ti.static(self.caches_floor):
-            if cached and not empty:  # the resolve must draw this span: the backdrop shows floor here
-                fb.lit[y, fb.span_of(x)] = ti.u8(1)
-        if ti.static(self.counts_shading):
-            self.pixel_shadings[y, x] = shadings
+        return color, coverage, shadings
 
     @ti.func
     def _floor_pixel(self, ray: vec3, origin: vec3, step_x: vec3, step_y: vec3):
@@ -743,10 +791,15 @@ class GeometryRenderer:
         return color, coverage, t
 
     @ti.func
-    def floor_light(self, y: ti.i32, x: ti.i32, view: ti.template()):
-        """Pixel (y, x)'s light and coverage from the floor alone, for the framebuffer's backdrop."""
-        origin, step_x, step_y = self._pixel_steps(view)
-        color, coverage, _t = self._floor_pixel(sample_ray(view, self.pixel_raster, y, x), origin, step_x, step_y)
+    def still_light(self, y: ti.i32, x: ti.i32, view: ti.template()):
+        """Pixel (y, x)'s light and coverage from what does not move (the floor, the props and balls of the
+        static buffer), for the framebuffer's backdrop."""
+        s = ti.static(self.ss)
+        keys = ti.Vector([ti.u64(EMPTY)] * (s * s), dt=ti.u64)
+        if ti.static(self.has_static):
+            for sy, sx in ti.static(ti.ndrange(s, s)):
+                keys[sy * s + sx] = self.static_visibility[y * s + sy, x * s + sx]
+        color, coverage, _shadings = self._light(y, x, keys, view, False)
         return color, coverage
 
     @ti.func
@@ -858,20 +911,25 @@ class GeometryRenderer:
     def draw(self, view: View, clock: StageClock = NO_CLOCK, moved: bool = True) -> None:
         """Rasterise, then shade, everything opaque seen from ``view``; ``clock`` times the two passes.
 
-        ``moved``: whether the view changed since the last draw. The floor and
-        the props do not move, so from the second frame the camera holds
-        still, the floor is drawn into the framebuffer's backdrop once (with
-        the background, tone-mapped and dithered) and each frame shades and
-        resolves only the pixels a primitive covers, or covered in the frame
-        before (:meth:`shade`'s ``cached``); the frames are the same.
+        ``moved``: whether the view changed since the last draw. The floor, the
+        props and the balls do not move, so from the second frame the camera
+        holds still, they are rasterised once into the static buffer
+        (:meth:`rasterize_static`) and drawn into the framebuffer's backdrop
+        once (with the background, tone-mapped and dithered), and each frame
+        rasterises only what moves, and shades and resolves only the pixels
+        it covers, or covered in the frame before (:meth:`shade`'s ``cached``),
+        against the static buffer's keys; the frames are the same.
         """
-        cached = self.caches_floor and not moved and self.view is not None
+        cached = self.caches_still and not moved and self.view is not None
         every_span = not (cached and self.cached)
         if cached and not self.cached:
-            self.floor_dirty.fill(1)  # every pixel holds the moving camera's floor
+            self.floor_dirty.fill(1)  # every pixel holds the moving camera's still scene
             self.still_version += 1
+            if self.has_static:
+                with clock.stage("geometry: rasterise"):
+                    self.rasterize_static(view)
         self.cached, self.view = cached, view
         with clock.stage("geometry: rasterise"):
-            self.rasterize(view)  # mesh instances and tubes too: one launch
+            self.rasterize(view, int(cached))  # mesh instances and tubes too: one launch
         with clock.stage("geometry: shade"):
             self.shade(view, int(cached), int(every_span))
