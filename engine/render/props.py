@@ -295,6 +295,7 @@ class MeshProp(_Prop):
     def __post_init__(self):
         if not isinstance(self.obj, (str, os.PathLike)):
             raise EmberError(f"{self.name}.obj must be the path of an OBJ file, got {self.obj!r}")
+        object.__setattr__(self, "obj", os.fspath(self.obj))
         object.__setattr__(self, "position", checks.vec3(f"{self.name}.position", self.position))
         scale = checks.scalar_or_vec3(f"{self.name}.scale", self.scale)
         for value in np.atleast_1d(scale):

@@ -87,6 +87,8 @@ UNITS: dict[str, str] = {
     "Vortex.inflow_depth": "m", "Gravitation.constant": "m³/(kg·s²)", "Gravitation.opening_angle": "size / distance",
     "OrbitingDisk.gm": "m³/s²",
     "OrbitingDisk.inner": "m",
+    "MeshProp.scale": "× file units", "yaw": "deg", "resolution": "cells", "Heightfield.heights": "m",
+    "base": "m",
 }
 
 
