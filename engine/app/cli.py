@@ -27,7 +27,7 @@ from engine.report import scene_study, write_report
 from engine.report.write import PRECISIONS as PRECISION_ORDER
 from engine.scene.params import apply_overrides, collect_overrides, listing
 from engine.sim.integrate import DEFAULT_INTEGRATOR, INTEGRATORS
-from engine.sim.pool import BOOKKEEPING_BYTES, CATALOG
+from engine.sim.pool import BOOKKEEPING_BYTES, CATALOG, HISTORY_POINT
 from engine.sim.precision import PRECISIONS
 
 #: Entry-point group of commands that other packages add (``ember bench``).
@@ -285,6 +285,10 @@ def _show(args) -> int:
         print(f"  {'trail_emitted' + str(index):<18} {trail.bytes:3d}  {trail.unit:<11} children its trail has emitted")
     for name, attribute in pool.custom_attributes.items():
         print(f"  {name:<18} {attribute.bytes:3d}  {'':<11} {attribute.purpose}")
+    if pool.has_history:
+        point = HISTORY_POINT
+        print(f"  {'history':<18} {point.bytes * pool.history_length:3d}  {point.unit:<11} "
+              f"positions at the starts of the last {pool.history_length} frames (ribbons)")
     print(f"  {'state, free list':<18} {BOOKKEEPING_BYTES:3d}")
     print(f"  total {pool.bytes_per_particle} bytes per particle, "
           f"{pool.bytes_per_particle * scene.capacity / 2**20:.1f} MiB for the pool")

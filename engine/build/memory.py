@@ -19,7 +19,7 @@ from engine.render.bloom import BloomStage
 from engine.render.framebuffer import Framebuffer
 from engine.render.geometry import GeometryRenderer
 from engine.render.instances import MeshInstances
-from engine.render.looks import Hidden, Mesh, Sprite, Streak
+from engine.render.looks import Hidden, Mesh, Ribbon, Sprite, Streak
 from engine.render.translucent import TranslucentRenderer
 from engine.scene.spec import Scene
 from engine.sim.creation import constant_or_none
@@ -59,7 +59,7 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
     # A parent passes on its own colour or size, so an inheriting rule needs the attribute kept.
     if any(constants[k.name][0] is None for k in painted) or any(r.inherit_color for r in rules):
         needed.append("color")
-    if any(isinstance(k.look, (Sprite, Streak, Mesh)) and constants[k.name][1] is None for k in visible) \
+    if any(isinstance(k.look, (Sprite, Streak, Ribbon, Mesh)) and constants[k.name][1] is None for k in visible) \
             or any(r.inherit_size is not None for r in rules):
         needed.append("size")
     if any(k.rotation is not None or k.spin is not None for k in kinds):
@@ -104,6 +104,11 @@ def plan_custom_attributes(scene: Scene) -> dict[str, Attribute]:
     return custom
 
 
+def history_length(scene: Scene) -> int:
+    """Frames of positions the pool keeps per slot: the longest ribbon's (0 without ribbons)."""
+    return max((k.look.length for k in scene.kinds if isinstance(k.look, Ribbon)), default=0)
+
+
 def trail_count(scene: Scene) -> int:
     """Trail rules over every kind: the pool keeps one emitted-children count per rule."""
     return sum(len(k.trails) for k in scene.kinds)
@@ -146,7 +151,7 @@ def estimate_bytes(scene: Scene, width: int, height: int, integrator: str | None
     """
     capacity = scene.capacity
     total = ParticlePool.planned_bytes(capacity, plan_attributes(scene), trail_count(scene),
-                                       plan_custom_attributes(scene))
+                                       plan_custom_attributes(scene), history_length(scene))
     events = sum(e.event_count for e in scene.emitters)
     total += layout_bytes(Lifecycle.layout(capacity, events, any(k.spawn_rules for k in scene.kinds)))
     if scene.gravitation is not None:

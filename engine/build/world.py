@@ -19,6 +19,7 @@ import taichi as ti
 from engine.build.memory import (
     drawn_constants,
     has_geometry,
+    history_length,
     network_topology,
     plan_attributes,
     plan_custom_attributes,
@@ -112,7 +113,7 @@ class World:
         """Declare every field and compile every stage's functions (no kernel runs here)."""
         attributes = plan_attributes(scene, extra)
         custom = plan_custom_attributes(scene)
-        self.pool = ParticlePool(scene.capacity, attributes, trail_count(scene), custom)
+        self.pool = ParticlePool(scene.capacity, attributes, trail_count(scene), custom, history_length(scene))
         self.seed = fields.scalar(ti.u32)
         streams = StreamAllocator()
         defaults = {name: Constant((0.0,) * a.dim if a.dim > 1 else 0.0) for name, a in custom.items()}
@@ -363,11 +364,18 @@ class World:
         if self.geometry is not None:
             self.geometry.draw(view, clock, moved)
         with clock.stage("sprites (additive)"):
-            self.sprites.draw(view)
+            self.sprites.draw(view, self._newest_history_column())
         if self.translucent is not None:
             with clock.stage("translucent (sorted)"):
                 self.translucent.draw(view)
         return placed
+
+    def _newest_history_column(self) -> int:
+        """The column of the pool's ribbon history that the last frame simulated wrote (0 without one)."""
+        if not self.pool.has_history:
+            return 0
+        ticks = self.frame + self.preroll_frames if self.time > 0.0 else 0
+        return (ticks - 1) % self.pool.history_length
 
     def stats(self) -> dict[str, int]:
         """Live particles now and running totals.

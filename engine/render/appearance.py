@@ -19,7 +19,7 @@ import numpy as np
 import taichi as ti
 
 from engine.render.curves import TABLE_SIZE
-from engine.render.looks import Dot, Hidden, Sprite, Streak
+from engine.render.looks import Dot, Hidden, Ribbon, Sprite, Streak
 from engine.render.textures import TEXTURE_SIZE, Flipbook, shape_layers, support_radius
 from engine.sim import fields
 from engine.sim.pool import ParticlePool
@@ -39,10 +39,11 @@ class KindLook:
 
     def __post_init__(self):
         look = self.look
-        self.visible = not isinstance(look, Hidden) and isinstance(look, (Sprite, Dot, Streak))
+        self.visible = not isinstance(look, Hidden) and isinstance(look, (Sprite, Dot, Streak, Ribbon))
         self.is_sprite = isinstance(look, Sprite)
         self.is_dot = isinstance(look, Dot)
         self.is_streak = isinstance(look, Streak)
+        self.is_ribbon = isinstance(look, Ribbon)
         self.over = self.is_sprite and look.blend == "over"
         self.additive = self.visible and not self.over
         self.has_constant_color = self.color is not None
@@ -64,6 +65,8 @@ class KindLook:
         self.color_row = self.opacity_row = self.size_row = -1
         self.color_input = self.opacity_input = self.size_input = ("life", 0.0, 1.0)
         self.has_color_curve = self.has_opacity_curve = self.has_size_curve = False
+        # A ribbon's curves along its length, head 0 to tail 1 (rows in the table, -1 for none).
+        self.color_length_row = self.opacity_length_row = self.width_length_row = -1
         self.layer_base, self.layer_count = 0, 1
         flipbook = look.shape if self.is_sprite and isinstance(look.shape, Flipbook) else None
         self.flipbook_over_life = flipbook is not None and flipbook.fps is None
@@ -93,6 +96,13 @@ class Appearance:
                     setattr(kind, f"{attr}_row", len(rows) - 1)
                     low, high = curve.span
                     setattr(kind, f"{attr}_input", (curve.over, float(low), 1.0 / (high - low)))
+            for label, attr in (("color_over_length", "color_length"), ("opacity_over_length", "opacity_length"),
+                                ("width_over_length", "width_length")):
+                curve = getattr(look, label, None)
+                if curve is not None:
+                    table = curve.table()
+                    rows.append(table if table.ndim == 2 else np.repeat(table[:, None], 3, axis=1))
+                    setattr(kind, f"{attr}_row", len(rows) - 1)
             kind.has_color_curve = kind.color_row >= 0
             kind.has_opacity_curve = kind.opacity_row >= 0
             kind.has_size_curve = kind.size_row >= 0
@@ -133,6 +143,14 @@ class Appearance:
         elif ti.static(over == "height"):
             u = (self.pool.position[i].y - low) * inv_span
         return self._table(row, ti.math.clamp(u, 0.0, 1.0))
+
+    @ti.func
+    def along(self, row: ti.template(), t: float) -> vec3:
+        """Curve ``row`` at ``t`` in [0, 1] (a ribbon's length); 1 where the look has no such curve (row -1)."""
+        out = vec3(1.0)
+        if ti.static(row >= 0):
+            out = self._table(row, ti.math.clamp(t, 0.0, 1.0))
+        return out
 
     @ti.func
     def _table(self, row: ti.template(), a: float) -> vec3:

@@ -148,6 +148,56 @@ class Streak:
     name = "streak"
 
 
+#: Most frames a ribbon may remember (its history costs 12 bytes a frame per slot).
+MAX_RIBBON_LENGTH = 64
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Ribbon:
+    """A camera-facing strip through where the particle was at the start of each of its last ``length``
+    frames, from the particle (the head) back to the tail: trails of comets, sparklers, tracer rounds.
+
+    The strip is as wide as twice the particle's size (radius, m) at the head, times
+    ``width_over_length``; its light is the particle's (``intensity``, ``fade``, ``flash``
+    and the over-life curves as for sprites) times ``color_over_length`` and
+    ``opacity_over_length``, which run from 0 at the head to 1 at the tail. Segments meet at
+    mitred joints, so no pixel is lit twice where the strip bends; light adds (additive).
+    The pool keeps ``length`` positions per slot for it, allocated only where a ribbon is drawn.
+    Before a particle has lived ``length`` frames, the rest of its strip lies where it was born.
+    """
+
+    length: int = 16
+    intensity: float = 1.0
+    fade: float = 1.0
+    flash: float = 0.0
+    color_over_life: Gradient | None = None
+    opacity_over_life: Curve | None = None
+    size_over_life: Curve | None = None
+    color_over_length: Gradient | None = None
+    opacity_over_length: Curve | None = field(default_factory=lambda: Curve(((0.0, 1.0), (1.0, 0.0))))
+    width_over_length: Curve | None = None
+
+    def __post_init__(self):
+        _check_common(self)
+        checks.count("Ribbon.length", self.length, minimum=1, maximum=MAX_RIBBON_LENGTH)
+        if self.color_over_length is not None and not isinstance(self.color_over_length, Gradient):
+            raise EmberError(f"Ribbon.color_over_length must be a Gradient, got {self.color_over_length!r}")
+        for label in ("color_over_length", "opacity_over_length", "width_over_length"):
+            curve = getattr(self, label)
+            if curve is None:
+                continue
+            if label != "color_over_length" and not isinstance(curve, Curve):
+                raise EmberError(f"Ribbon.{label} must be a Curve, got {curve!r}")
+            if curve.over != "life":
+                raise EmberError(f"Ribbon.{label} runs along the ribbon, head 0 to tail 1: leave out "
+                                 f"over={curve.over!r}")
+            if label != "color_over_length" and curve.lowest < 0.0:
+                raise EmberError(f"Ribbon.{label} must not go below 0, got a key of {curve.lowest:g}")
+
+    name = "ribbon"
+
+
 # --- mesh particles: a small solid at each particle, through the depth buffer ---
 
 
@@ -208,7 +258,7 @@ class Mesh:
     name = "mesh"
 
 
-LOOKS = (Sprite, Dot, Streak, Hidden, Mesh)
+LOOKS = (Sprite, Dot, Streak, Ribbon, Hidden, Mesh)
 
 
 def check_look(name: str, look) -> None:

@@ -215,18 +215,19 @@ class SpriteRenderer:
         self._add(y0 + 1, x0, depth, light * ((1 - fx) * fy), 0.0)
         self._add(y0 + 1, x0 + 1, depth, light * (fx * fy), 0.0)
 
-    def draw(self, view: View) -> None:
-        """Add the light of every additive particle seen from ``view``."""
+    def draw(self, view: View, newest: int = 0) -> None:
+        """Add the light of every additive particle seen from ``view``; ``newest``: the column of the
+        pool's ribbon history that the last frame wrote."""
         if self.active:
-            self._draw(view)
+            self._draw(view, newest)
 
     @ti.kernel
-    def _draw(self, view: View):
+    def _draw(self, view: View, newest: ti.i32):
         """Accumulate every living, born, visible particle."""
-        each_slot(self.pool.capacity, self._draw_slot, (view,))  # dealt: the living gather in the low slots
+        each_slot(self.pool.capacity, self._draw_slot, (view, newest))  # dealt: the living gather low
 
     @ti.func
-    def _draw_slot(self, i: ti.i32, view: ti.template()):
+    def _draw_slot(self, i: ti.i32, view: ti.template(), newest: ti.i32):
         p = self.pool
         if p.state[i] == SlotState.ALIVE:
             born = True
@@ -236,10 +237,11 @@ class SpriteRenderer:
             z = view_depth(view, x)
             if born and z > NEAR:
                 cx, cy = project_at(view, self.raster, x, z)
-                dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z))
+                dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z, newest))
 
     @ti.func
-    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: float, cy: float, z: float):
+    def _draw_kind(self, kind: ti.template(), i: ti.i32, view: ti.template(), cx: float, cy: float, z: float,
+                   newest: ti.i32):
         """Particle ``i``, of the additive look ``kind``, projected to (cx, cy) [px] at view depth ``z`` [m]."""
         p = self.pool
         look = self.appearance
@@ -259,3 +261,68 @@ class SpriteRenderer:
             tail = project_at(view, self.raster, start, ti.max(view_depth(view, start), NEAR))
             width = look.radius(i, kind, a) * view.focal / z
             self._splat_streak(tail, vec2(cx, cy), z, width, light)
+        elif ti.static(kind.is_ribbon):
+            self._draw_ribbon(i, kind, view, vec2(cx, cy), z, look.radius(i, kind, a), light, newest)
+
+    @ti.func
+    def _ribbon_point(self, i: ti.i32, k: ti.i32, newest: ti.i32, view: ti.template()):
+        """Point ``k`` of particle ``i``'s ribbon (0: where it is; k: where it was k − 1 frames before the
+        start of this one) on screen [px], at view depth [m] (clamped to the near plane)."""
+        p = self.pool
+        x = p.position[i]
+        if k > 0:
+            n = ti.static(p.history_length)
+            x = p.history[i, (newest - (k - 1) + n) % n]
+        z = ti.max(view_depth(view, x), NEAR)
+        return project_at(view, self.raster, x, z), z
+
+    @ti.func
+    def _draw_ribbon(self, i: ti.i32, kind: ti.template(), view: ti.template(), head: vec2, head_depth: float,
+                     radius: float, light: vec3, newest: ti.i32):
+        """Particle ``i``'s ribbon: ``length`` segments from its head, each a screen-space quad between
+        mitred joints, anti-aliased across its width (1 px), its light and half-width (``radius`` [m] at
+        the head) along the length from the look's curves.
+
+        Each pixel belongs to the segment between the joint lines on either side of it (the line through
+        a joint across the strip's direction there, the mean of its two segments'), so a bend lights no
+        pixel twice and leaves none out; across, a pixel is lit by its distance to the segment's axis.
+        """
+        look = self.appearance
+        fb = self.framebuffer
+        n = ti.static(kind.look.length)
+        before, _z_before = self._ribbon_point(i, 0, newest, view)
+        here, z_here = head, head_depth
+        after, z_after = self._ribbon_point(i, 1, newest, view)
+        for k in range(n):
+            beyond, z_beyond = after, z_after
+            if k + 2 <= n:
+                beyond, z_beyond = self._ribbon_point(i, k + 2, newest, view)
+            # The joints' directions: at the head and the tail, their one segment's.
+            t0, t1 = float(k) / n, float(k + 1) / n
+            d0 = (after - before).normalized(1e-6) if k > 0 else (after - here).normalized(1e-6)
+            d1 = (beyond - here).normalized(1e-6) if k + 1 < n else (after - here).normalized(1e-6)
+            axis = after - here
+            length2 = axis.dot(axis)
+            if length2 > 1e-6:
+                w0 = radius * look.along(kind.width_length_row, t0).x * view.focal / z_here
+                w1 = radius * look.along(kind.width_length_row, t1).x * view.focal / z_after
+                c0 = light * look.along(kind.color_length_row, t0) * look.along(kind.opacity_length_row, t0).x
+                c1 = light * look.along(kind.color_length_row, t1) * look.along(kind.opacity_length_row, t1).x
+                reach = ti.max(ti.max(w0, w1), 0.5) + 1.0
+                lo = ti.max(ti.floor(ti.min(here, after) - reach), 0.0)
+                hi = ti.min(ti.ceil(ti.max(here, after) + reach), vec2(fb.width - 1, fb.height - 1))
+                if (hi - lo).x * (hi - lo).y < MAX_STREAK_PIXELS:
+                    for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
+                        for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                            q = vec2(px + 0.5, py + 0.5)
+                            if (q - here).dot(d0) >= 0.0 and (q - after).dot(d1) < 0.0:
+                                u = ti.math.clamp((q - here).dot(axis) / length2, 0.0, 1.0)
+                                distance = (q - (here + axis * u)).norm()
+                                half = w0 + (w1 - w0) * u
+                                w = ti.max(half, 0.5)
+                                coverage = ti.math.clamp(w + 0.5 - distance, 0.0, 1.0) * ti.min(half / w, 1.0)
+                                if coverage > 0.0:
+                                    self._add(py, px, z_here + (z_after - z_here) * u,
+                                              (c0 + (c1 - c0) * u) * coverage, 0.0)
+            before, here, after = here, after, beyond
+            z_here, z_after = z_after, z_beyond

@@ -20,7 +20,7 @@ from engine import checks
 from engine.errors import EmberError
 from engine.render.bloom import Bloom
 from engine.render.camera import CAMERAS, Camera
-from engine.render.looks import LOOKS, NETWORK_LOOKS, Floor, Light, Mesh, Sprite, Surface, Tube, check_look
+from engine.render.looks import LOOKS, NETWORK_LOOKS, Floor, Light, Mesh, Ribbon, Sprite, Surface, Tube, check_look
 from engine.render.props import PROPS
 from engine.sim.collide import COLLIDERS, KillBox
 from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
@@ -452,6 +452,9 @@ class Scene:
         for kind in self.kinds:
             if kind.name in network_kinds and kind.lifespan is not None:
                 raise EmberError(f"particle kind {kind.name!r} belongs to a spring network and cannot have a lifespan")
+            if kind.name in network_kinds and isinstance(kind.look, Ribbon):
+                raise EmberError(f"particle kind {kind.name!r} belongs to a spring network, whose nodes keep no "
+                                 f"history for a Ribbon; draw the network with Tube, or its nodes otherwise")
         sources = [e.kind for e in self.emitters] + [r.kind for k in self.kinds for r in k.spawn_rules]
         for name in sources:
             if name in network_kinds:
@@ -469,6 +472,9 @@ class Scene:
             self._check_kind("gravitation", name)
             if name in self.network_kinds:
                 raise EmberError(f"particle kind {name!r} belongs to a spring network and cannot gravitate")
+            if isinstance(self.kinds[self.kind_index(name)].look, Ribbon):
+                raise EmberError(f"particle kind {name!r} gravitates, and its bodies keep no history for a "
+                                 f"Ribbon; give it a Streak or a Sprite")
 
     @property
     def network_kinds(self) -> set[str]:

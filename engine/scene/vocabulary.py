@@ -15,6 +15,7 @@ from engine.render.looks import (
     Hidden,
     Light,
     Mesh,
+    Ribbon,
     Solid,
     Sprite,
     Streak,
@@ -34,13 +35,12 @@ from engine.sim.springs.network import Keyframes, Oscillation, Pin, SpringLayer,
 from engine.sim.springs.self_collision import SelfCollision
 
 SPEC_CLASSES = (
-    Air, AlongNormal, Attractor, Ball, Bloom, Box, BoxCollider, Burst, Camera, CameraPath, Checker, Choice,
-    Constant, Contact, CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian,
-    Gradient, Gravitation, Gravity, Heightfield, HeightfieldCollider, Hidden, InCone, Keyframes, KillBox, Light,
-    Mesh, MeshCollider, MeshProp, MeshSurface, OnSphere, Orbit, OrbitingDisk,
-    Oscillation, ParticleKind, Pin, Plane, Point, Points, Repeller, Scene, Segment, SelfCollision, Solid, Spawn,
-    Sphere, SphereCollider, SpringLayer, SpringNetwork, Sprite, Streak, Stripes, Surface, Texture, Trail, Tube,
-    Uniform, Vortex,
+    Air, AlongNormal, Attractor, Ball, Bloom, Box, BoxCollider, Burst, Camera, CameraPath, Checker, Choice, Constant,
+    Contact, CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian, Gradient, Gravitation,
+    Gravity, Heightfield, HeightfieldCollider, Hidden, InCone, Keyframes, KillBox, Light, Mesh, MeshCollider, MeshProp,
+    MeshSurface, OnSphere, Orbit, OrbitingDisk, Oscillation, ParticleKind, Pin, Plane, Point, Points, Repeller, Ribbon,
+    Scene, Segment, SelfCollision, Solid, Spawn, Sphere, SphereCollider, SpringLayer, SpringNetwork, Sprite, Streak,
+    Stripes, Surface, Texture, Trail, Tube, Uniform, Vortex,
 )
 
 #: Class name -> class, for the value reader.

@@ -85,6 +85,9 @@ def compile_initializer(kind, kind_index: int, pool: ParticlePool, streams: Stre
             p.spin_axis[slot] = axis
         if ti.static(p.has_previous_position):
             p.previous_position[slot] = x
+        if ti.static(p.has_history):  # a new ribbon lies folded up where it starts
+            for k in range(p.history_length):
+                p.history[slot, k] = x
         if ti.static(p.has_serial):
             p.serial[slot] = own
         if ti.static(p.has_contact):

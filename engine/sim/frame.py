@@ -75,8 +75,8 @@ class ParticleFrame:
             if self.path is FramePath.EVERY_FRAME or self.lifecycle.needed(frame, t0, t1):
                 self.lifecycle.run(frame, t0, t1)
         with clock.stage("motion"):
-            self.move(t0)
+            self.move(t0, frame)
 
-    def move(self, t0: float) -> None:
-        """The motion of the frame from ``t0`` [s] alone, launched along the path."""
-        self.free_motion.advance(t0, self.serial)
+    def move(self, t0: float, frame: int = 0) -> None:
+        """The motion of frame ``frame``, from ``t0`` [s], alone, launched along the path."""
+        self.free_motion.advance(t0, self.serial, frame)

@@ -121,7 +121,7 @@ class FreeMotion:
             p.mark_pending()
 
     @ti.func
-    def _advance(self, motion: ti.template(), i: ti.i32, t0: float):
+    def _advance(self, motion: ti.template(), i: ti.i32, t0: float, column: ti.i32):
         p = self.pool
         dt = ti.static(self.dt)
         x = p.position[i]
@@ -129,6 +129,8 @@ class FreeMotion:
         m = p.mass[i]
         if ti.static(p.has_previous_position):
             p.previous_position[i] = x
+        if ti.static(p.has_history):
+            p.history[i, column] = x
         age = 0.0
         life = 0.0
         if ti.static(p.has_age):
@@ -140,35 +142,37 @@ class FreeMotion:
             x, v, age, fate, touched = self.substep_particle(motion, x, v, m, t0 + s * dt, age, life, fate, touched)
         self.store_particle(i, motion, x, v, age, fate, touched)
 
-    def advance(self, t0: float, serial: bool = False) -> None:
+    def advance(self, t0: float, serial: bool = False, tick: int = 0) -> None:
         """One frame from time ``t0`` [s]: ``substeps`` × (forces, integrate, collide, age);
-        with ``serial``, on the launching thread (small pools on the CPU)."""
+        with ``serial``, on the launching thread (small pools on the CPU). ``tick``: the frame's
+        number since the start, whose column of the ribbons' history takes each start position."""
         if self.moving:
+            column = tick % self.pool.history_length if self.pool.has_history else 0
             if serial:
-                self._advance_serial(t0)
+                self._advance_serial(t0, column)
             else:
-                self._advance_all(t0)
+                self._advance_all(t0, column)
 
     @ti.kernel
-    def _advance_all(self, t0: float):
-        self._advance_slots(t0)
+    def _advance_all(self, t0: float, column: ti.i32):
+        self._advance_slots(t0, column)
 
     @ti.kernel
-    def _advance_serial(self, t0: float):
+    def _advance_serial(self, t0: float, column: ti.i32):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            self._advance_slots(t0)
+            self._advance_slots(t0, column)
 
     @ti.func
-    def _advance_slots(self, t0: ti.template()):
+    def _advance_slots(self, t0: ti.template(), column: ti.template()):
         """Every living particle: a parallel loop at a kernel's top level, a serial one nested in
         a serial loop. ``t0`` is a template, not a copy: a copy made at a kernel's top level is
         a temporary the loop loads, and fast math then orders the substep's sums otherwise
         than with the argument itself, which changes the bits (:mod:`engine.sim.frame`)."""
-        each_slot(self.pool.capacity, self._advance_slot, (t0,))  # dealt to the threads (engine.sim.schedule)
+        each_slot(self.pool.capacity, self._advance_slot, (t0, column))  # dealt (engine.sim.schedule)
 
     @ti.func
-    def _advance_slot(self, i: ti.i32, t0: ti.template()):
+    def _advance_slot(self, i: ti.i32, t0: ti.template(), column: ti.template()):
         p = self.pool
         if p.state[i] == SlotState.ALIVE:
-            dispatch(p.kind_of(i), self.moving, self._advance, (i, t0))
+            dispatch(p.kind_of(i), self.moving, self._advance, (i, t0, column))

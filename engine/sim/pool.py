@@ -80,6 +80,9 @@ CATALOG: dict[str, Attribute] = {
     "trail_emitted": Attribute(1, ti.i32, "particles", "children a trail has emitted (one per trail rule)"),
 }
 
+#: One point of a slot's ribbon history (:attr:`ParticlePool.history`).
+HISTORY_POINT = Attribute(3, float, "m", "position at the start of one of the last frames (ribbons)")
+
 #: Colliders a contact rule can tell apart: one bit each of ``contact`` (u8); the last bit stands for
 #: that collider and every one after it.
 CONTACT_BITS = 8
@@ -99,12 +102,17 @@ class ParticlePool:
     Attributes are Taichi fields named as in :data:`CATALOG` (``pool.position``
     is a (capacity,) vec3 field), or ``None`` when the scene does not use them;
     ``pool.custom[name]`` holds a scene's own attributes; ``pool.trail_emitted``
-    is a list with one field per trail rule.
+    is a list with one field per trail rule. With ``history_length`` N > 0,
+    ``pool.history`` is a (capacity, N) vec3 field [m]: each slot's positions at
+    the starts of its last N frames, frame f's at column f mod N (ribbons).
     """
 
     def __init__(self, capacity: int, attributes: dict[str, Attribute], trail_count: int = 0,
-                 custom: dict[str, Attribute] | None = None):
+                 custom: dict[str, Attribute] | None = None, history_length: int = 0):
         self.capacity = capacity
+        self.history_length = history_length
+        self.has_history = history_length > 0
+        self.history = fields.vector(3, float, (capacity, history_length)) if self.has_history else None
         self.attributes = dict(attributes)
         for name in CATALOG:
             if name == "trail_emitted":
@@ -125,35 +133,38 @@ class ParticlePool:
 
     @staticmethod
     def slot_bytes(attributes: dict[str, Attribute], trail_count: int = 0,
-                   custom: dict[str, Attribute] | None = None) -> int:
+                   custom: dict[str, Attribute] | None = None, history_length: int = 0) -> int:
         """Bytes a pool with these attributes (as for :class:`ParticlePool`) allocates per slot."""
         total = BOOKKEEPING_BYTES + sum(a.bytes for a in attributes.values())
-        total += CATALOG["trail_emitted"].bytes * trail_count
+        total += CATALOG["trail_emitted"].bytes * trail_count + HISTORY_POINT.bytes * history_length
         return total + sum(a.bytes for a in (custom or {}).values())
 
     @staticmethod
     def planned_bytes(capacity: int, attributes: dict[str, Attribute], trail_count: int = 0,
-                      custom: dict[str, Attribute] | None = None) -> int:
+                      custom: dict[str, Attribute] | None = None, history_length: int = 0) -> int:
         """Bytes of every field such a pool of ``capacity`` slots allocates."""
-        slots = capacity * ParticlePool.slot_bytes(attributes, trail_count, custom)
+        slots = capacity * ParticlePool.slot_bytes(attributes, trail_count, custom, history_length)
         return slots + fields.layout_bytes(POOL_TOTALS)
 
     @property
     def bytes_per_particle(self) -> int:
         """Bytes of device memory per slot, over every allocated attribute."""
-        return self.slot_bytes(self.attributes, len(self.trail_emitted), self.custom_attributes)
+        return self.slot_bytes(self.attributes, len(self.trail_emitted), self.custom_attributes,
+                               self.history_length)
 
     def state_fields(self) -> dict[str, ti.Field]:
         """Every field of the pool by stable name, all of it state carried from frame to frame.
 
         The allocated built-in attributes by their :data:`CATALOG` names, each
         trail's count as ``trail_emitted[k]``, the scene's own attributes as
-        ``custom[name]``, then ``state``, ``free_stack``, ``free_top`` and
+        ``custom[name]``, the ribbons' ``history``, then ``state``, ``free_stack``, ``free_top`` and
         ``counters`` (whose SERIAL is the only generator state: draws hash it).
         """
         named = {name: getattr(self, name) for name in CATALOG if name in self.attributes}
         named.update({f"trail_emitted[{k}]": field for k, field in enumerate(self.trail_emitted)})
         named.update({f"custom[{name}]": field for name, field in self.custom.items()})
+        if self.has_history:
+            named["history"] = self.history
         named.update(state=self.state, free_stack=self.free_stack, free_top=self.free_top, counters=self.counters)
         return named
 
