@@ -18,6 +18,7 @@ import engine
 MOMENTS = {
     "fireworks": 3.6, "fountain": 5.0, "smoke": 8.0, "cloth": 4.0, "cloth_fold": 6.0, "flag": 3.0, "rope": 2.6,
     "confetti": 3.2, "sparks": 2.5, "dissolve": 1.6, "galaxy": 6.0, "tornado": 6.0, "waterfall": 3.0,
+    "comet": 3.5,
 }
 SIZE = (640, 360)
 
