@@ -14,6 +14,7 @@ from engine import (
     KillBox,
     Light,
     ParticleKind,
+    ParticleLight,
     Plane,
     Point,
     Scene,
@@ -79,4 +80,7 @@ def scene() -> Scene:
         background=(0.004, 0.004, 0.006),
         light=Light(direction=(0.3, 1.0, 0.5), ambient=0.2),
         floor=Floor(pattern=Checker(((0.035, 0.033, 0.032), (0.028, 0.027, 0.026)), (2, 2)), tile=0.5, extent=8.0),
+        # The sparks light the floor they fly over and land on, warm where they are hot.
+        particle_light=ParticleLight(kinds=("spark", "fleck"), intensity=0.012, reach=0.35,
+                                     low=(-3.0, -0.3, -3.0), high=(3.0, 1.5, 3.0)),
     )

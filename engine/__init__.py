@@ -12,6 +12,7 @@ from engine.build.world import World, build
 from engine.errors import EmberError
 from engine.render import Bloom, Camera, CameraPath, Curve, Dot, Flipbook, Gradient, Hidden, Orbit, Sprite, Texture
 from engine.render.looks import Checker, Floor, Light, Mesh, Ribbon, Solid, Streak, Stripes, Surface, Tube
+from engine.render.particle_light import ParticleLight
 from engine.render.props import Ball, Box, Heightfield, MeshProp
 from engine.scene.spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
 from engine.sim.collide import BoxCollider, Contact, HeightfieldCollider, KillBox, MeshCollider, Plane, SphereCollider
@@ -38,9 +39,9 @@ __all__ = [
     "Checker", "Choice", "Constant", "Contact", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag",
     "EmberError", "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Heightfield",
     "HeightfieldCollider", "Hidden", "InCone", "Keyframes", "KillBox", "Light", "Mesh", "MeshCollider", "MeshProp",
-    "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "Pin", "Plane", "Point",
-    "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid", "Spawn", "Sphere", "SphereCollider",
-    "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes", "Surface", "System", "Texture", "Trail", "Tube",
-    "Uniform", "Vortex", "World", "build", "cloth_grid", "frames", "grid_index", "init", "load_obj", "rope",
-    "soft_lattice",
+    "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "ParticleLight", "Pin", "Plane",
+    "Point", "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid", "Spawn", "Sphere",
+    "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes", "Surface", "System", "Texture",
+    "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid", "frames", "grid_index", "init", "load_obj",
+    "rope", "soft_lattice",
 ]

@@ -11,8 +11,9 @@ def render(tmp_path, preset, threads, seed=3):
     """SHA-256 of each frame ``ember render`` writes in a process of its own with ``threads`` threads."""
     out = tmp_path / f"{preset}-{threads}-{seed}"
     # Frame counts chosen so that spawn on death (fireworks) and on contact
-    # (fountain) have fired by the last frames, and smoke puffs overlap.
-    frames = {"fireworks": 66, "fountain": 40, "cloth": 30, "smoke": 45}[preset]
+    # (fountain) have fired by the last frames, smoke puffs overlap, and the sparks light the floor
+    # (their light is summed with integer atomics in any thread order).
+    frames = {"fireworks": 66, "fountain": 40, "cloth": 30, "smoke": 45, "sparks": 24}[preset]
     subprocess.run([sys.executable, "-m", "engine", "render", preset, "--frames", str(frames), "--size", "96x54",
                     "--threads", str(threads), "--arch", "cpu", "--seed", str(seed), "--quiet", "--out", str(out)],
                    check=True, capture_output=True)
@@ -32,7 +33,7 @@ def rendered(tmp_path_factory):
     return hashes
 
 
-@pytest.mark.parametrize("preset", ["fireworks", "fountain", "cloth", "smoke"])
+@pytest.mark.parametrize("preset", ["fireworks", "fountain", "cloth", "smoke", "sparks"])
 def test_frames_identical_with_one_and_two_threads(rendered, preset):
     one = rendered(preset, threads=1)
     two = rendered(preset, threads=2)

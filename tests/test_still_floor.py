@@ -57,7 +57,7 @@ def frames(world, monkeypatch, still: bool):
 # A tube; a surface with a ball's shadow on the floor; mesh particles; smoke, whose translucent pass
 # (at full and at reduced resolution) marks the spans the resolve must draw over the backdrop's floor.
 # Every kind of primitive marks the row spans it rasterises into, and the shade passes over the others.
-@pytest.mark.parametrize("preset", ["rope", "cloth", "cubes", "smoke", "waterfall"])
+@pytest.mark.parametrize("preset", ["rope", "cloth", "cubes", "smoke", "waterfall", "sparks"])
 def test_frames_with_the_still_floor_are_the_frames_drawn_anew(preset, monkeypatch):
     world, fresh = world_of(preset)
     assert fresh  # the still frames start from a renderer that has drawn nothing

@@ -184,4 +184,6 @@ def _image_bytes(scene: Scene, width: int, height: int) -> int:
         total += layout_bytes(TranslucentRenderer.layout(scene.capacity, width, height, has_reducible(scene)))
     if scene.bloom is not None:
         total += layout_bytes(BloomStage.layout(scene.bloom, width, height))
+    if scene.particle_light is not None:
+        total += layout_bytes(scene.particle_light.layout())
     return total

@@ -36,6 +36,7 @@ from engine.render.display import LinearFrame
 from engine.render.framebuffer import Framebuffer
 from engine.render.geometry import GeometryRenderer
 from engine.render.geometry import check_scene as check_geometry
+from engine.render.particle_light import ParticleLighting
 from engine.render.sprites import SpriteRenderer
 from engine.render.translucent import TranslucentRenderer
 from engine.scene.spec import Scene
@@ -145,12 +146,16 @@ class World:
         self.appearance = Appearance(self.pool, looks)
         has_over = any(k.over for k in looks)
         self.framebuffer = Framebuffer(width, height, geometry=geometry, over=has_over)
+        self.particle_light = None
+        if scene.particle_light is not None:
+            self.particle_light = ParticleLighting(scene.particle_light, self.appearance,
+                                                   [scene.kind_index(n) for n in scene.particle_light.kinds])
         self.geometry = None
         if geometry:
             offsets = self.network_stage.offsets if self.network_stage is not None else [0]
             self.geometry = GeometryRenderer(self.pool, scene.networks, offsets, scene.light, self.framebuffer,
                                              floor=scene.floor, props=scene.props, kinds=scene.kinds,
-                                             constants=constants,
+                                             constants=constants, particle_light=self.particle_light,
                                              depth_read=any(k.visible for k in looks) or self.depth_layer)
         # Mesh particles are opaque geometry, drawn above; the sprite passes skip them.
         self.sprites = SpriteRenderer(self.pool, self.appearance, self.framebuffer, self.geometry)
@@ -261,6 +266,8 @@ class World:
             names += self.gravitation.stage_names()
         if self.geometry is not None:
             names += self.geometry.stage_names()
+        if self.particle_light is not None:
+            names += self.particle_light.stage_names()
         names += self.sprites.stage_names()
         if self.translucent is not None:
             names += self.translucent.stage_names()
@@ -361,6 +368,9 @@ class World:
             if moved:  # refilling the View costs about 0.3 ms: only when the camera moves
                 self._view, self._view_camera = placed.view(self.width, self.height, into=self._view), placed
             view = self._view
+        if self.particle_light is not None:
+            with clock.stage("particle light"):
+                self.particle_light.gather()
         if self.geometry is not None:
             self.geometry.draw(view, clock, moved)
         with clock.stage("sprites (additive)"):

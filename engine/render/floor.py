@@ -59,6 +59,11 @@ class FloorShader:
         return self.pattern((centre - half) * inverse_tile, (centre + half) * inverse_tile)
 
     @ti.func
+    def normal(self, eye: vec3) -> vec3:
+        """The floor's normal on the side the eye at ``eye`` [m] sees."""
+        return vec3(0.0, 1.0 if eye.y >= self.height else -1.0, 0.0)
+
+    @ti.func
     def light(self, ground: vec3, eye: vec3) -> float:
         """The factor that lights the floor's albedo at world point ``ground``: diffuse, ambient and ball shadows.
 

@@ -86,6 +86,8 @@ class GeometryRenderer:
         networks, offsets: the scene's networks and their first node indices.
         light: :class:`engine.render.looks.Light`.
         props: the scene's props (:mod:`engine.render.props`): balls ray-traced, the rest as triangles.
+        particle_light: a :class:`~engine.render.particle_light.ParticleLighting` whose grid lights the
+            floor, the props and the balls, or ``None``.
         kinds: the scene's particle kinds; those with a Mesh look are drawn here.
         supersample: samples per pixel side (:data:`SUPERSAMPLE`: 4 samples per pixel).
         depth_read: whether sprites depth-test against ``sample_depth``; without
@@ -98,7 +100,7 @@ class GeometryRenderer:
 
     def __init__(self, pool: ParticlePool, networks, offsets, light, framebuffer: Framebuffer, floor=None,
                  props=(), kinds=(), constants=None, supersample: int = SUPERSAMPLE, depth_read: bool = True,
-                 count_shading: bool = False):
+                 count_shading: bool = False, particle_light=None):
         self.pool = pool
         self.framebuffer = framebuffer
         self.ss = supersample
@@ -151,6 +153,8 @@ class GeometryRenderer:
         balls, prop_meshes = split_props(props)
         # What does not move (the floor, props and balls) is kept while the camera is still (see draw).
         self.has_static = bool(balls) or bool(prop_meshes)
+        self.particle_light = particle_light
+        self.has_particle_light = particle_light is not None
         self.caches_still = floor is not None or self.has_static
         fields.allocate(self, self.sample_layout(framebuffer.width, framebuffer.height, supersample,
                                                  still=self.caches_still, static=self.has_static))
@@ -270,6 +274,15 @@ class GeometryRenderer:
         if ti.static(self.has_static):
             if not cached:
                 self._rasterize_props(view, self.visibility, True)
+        if ti.static(self.has_particle_light and self.caches_still):
+            # The shade must visit where the particles' light may fall on the still scene.
+            low, high, any_light = self.particle_light.lit_bounds()
+            if any_light:
+                box = self._box_rect(0.5 * (low + high), 0.5 * (high - low), view)
+                x0, y0 = ti.max(box[0], 0), ti.max(box[1], 0)
+                x1, y1 = ti.min(box[2], self.width - 1), ti.min(box[3], self.height - 1)
+                for y in range(y0, y1 + 1):
+                    self._mark_samples(y, x0, x1)
         if ti.static(self.has_triangles):
             for k in range(self.triangle_count):
                 nodes = self.triangle_nodes[k]
@@ -433,17 +446,24 @@ class GeometryRenderer:
 
     @ti.func
     def _ball_box(self, centre: vec3, radius: float, view: ti.template()):
-        """The rectangle of samples (x0, y0, x1, y1) that a ball can cover, the whole grid if unsure.
+        """The rectangle of samples (x0, y0, x1, y1) that a ball can cover, the whole grid if unsure:
+        its bounding cube's (:meth:`_box_rect`)."""
+        return self._box_rect(centre, vec3(radius), view)
 
-        The ball lies inside its axis-aligned bounding cube; with all eight corners
-        in front of the near plane, projection maps the cube's convex hull into the
-        convex hull of the projected corners, so their bounding box holds the ball.
+    @ti.func
+    def _box_rect(self, centre: vec3, half: vec3, view: ti.template()):
+        """The rectangle of samples (x0, y0, x1, y1) that the box ``centre`` ± ``half`` [m] covers, the
+        whole grid if unsure.
+
+        With all eight corners in front of the near plane, projection maps the
+        box's convex hull into the convex hull of the projected corners, so
+        their bounding box holds everything in the box.
         """
         lo, hi = vec2(3.0e38), vec2(-3.0e38)
         in_front = True
         for corner in ti.static(range(8)):
             offset = vec3(1.0 if corner & 1 else -1.0, 1.0 if corner & 2 else -1.0, 1.0 if corner & 4 else -1.0)
-            s, z = project(view, self.raster, centre + offset * radius)
+            s, z = project(view, self.raster, centre + offset * half)
             if z <= NEAR:
                 in_front = False
             lo, hi = ti.min(lo, s), ti.max(hi, s)
@@ -528,7 +548,8 @@ class GeometryRenderer:
         return self._lit(albedo, n)
 
     @ti.func
-    def _shade_prop(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+    def _shade_prop(self, k: ti.i32, q: vec2, view: ti.template(), footprint: ti.template(),
+                    particles: ti.template()) -> vec3:
         """Prop triangle k lit at sample-grid point ``q``, as a network triangle (:meth:`_shade_triangle`)."""
         props = self.props
         nodes = props.triangle[k]
@@ -537,7 +558,13 @@ class GeometryRenderer:
         n = (props.normal[nodes[0]] * weights[0] + props.normal[nodes[1]] * weights[1]
              + props.normal[nodes[2]] * weights[2]).normalized(1e-20)
         n = self._facing(n, props.face[k], props.vertex[nodes[0]], view)
-        return self._lit(props.albedo(k, uv - half, uv + half), n)
+        albedo = props.albedo(k, uv - half, uv + half)
+        color = self._lit(albedo, n)
+        if ti.static(self.has_particle_light and particles):
+            x = (props.vertex[nodes[0]] * weights[0] + props.vertex[nodes[1]] * weights[1]
+                 + props.vertex[nodes[2]] * weights[2]) / weights.sum()
+            color += albedo * self.particle_light.irradiance(x, n)
+        return color
 
     @ti.func
     def _shade_mesh(self, primitive: ti.i32, q: vec2, view: ti.template()) -> vec3:
@@ -649,6 +676,7 @@ class GeometryRenderer:
                     key = ti.min(key, self.static_visibility[y * s + sy, x * s + sx])
             keys[sy * s + sx] = key
         restore = True  # whether an empty pixel must be drawn (else it holds the still scene already)
+        lit = False  # whether the particles' light falls on the still scene here (the backdrop lacks it)
         if ti.static(self.caches_still):
             if cached:
                 restore = self.floor_dirty[y, x] != 0
@@ -657,8 +685,14 @@ class GeometryRenderer:
                         self.floor_dirty[y, x] = ti.u8(0)
                 elif not restore:
                     self.floor_dirty[y, x] = ti.u8(1)
+                if ti.static(self.has_particle_light):
+                    if empty:
+                        lit = self._reached_by_particle_light(y, x, keys, view)
+                        if lit:  # drawn lit now, and given its unlit backdrop back the frame it goes dark
+                            restore = True
+                            self.floor_dirty[y, x] = ti.u8(1)
         if restore or not empty:
-            color, coverage, shadings = self._light(y, x, keys, view, True)
+            color, coverage, shadings = self._light(y, x, keys, view, True, True)
             fb.geometry_color[y, x] = color
             fb.geometry_coverage[y, x] = coverage
             if ti.static(self.counts_shading):
@@ -666,14 +700,31 @@ class GeometryRenderer:
         elif ti.static(self.counts_shading):
             self.pixel_shadings[y, x] = 0
         if ti.static(self.caches_still):
-            if cached and not empty:  # the resolve must draw this span: the backdrop shows the still scene here
+            if cached and (not empty or lit):  # the resolve must draw this span: the backdrop differs here
                 fb.lit[y, fb.span_of(x)] = ti.u8(1)
 
     @ti.func
-    def _light(self, y: ti.i32, x: ti.i32, keys, view: ti.template(), write_depth: ti.template()):
+    def _reached_by_particle_light(self, y: ti.i32, x: ti.i32, keys, view: ti.template()) -> bool:
+        """Whether the still scene's surface at output pixel (y, x) (the first sample's prop or ball, else
+        the floor under the pixel's centre) lies where the particles' light may reach this frame."""
+        origin = view.eye
+        ray = sample_ray(view, self.pixel_raster, y, x)
+        depth = self._key_depth(keys[0])
+        if keys[0] == ti.u64(EMPTY):
+            depth = -1.0
+            if ti.static(self.has_floor):
+                depth = self.floor.distance(ray, origin)
+        out = False
+        if depth > 0.0:
+            out = self.particle_light.reaches(origin + ray * depth)
+        return out
+
+    @ti.func
+    def _light(self, y: ti.i32, x: ti.i32, keys, view: ti.template(), write_depth: ti.template(),
+               particles: ti.template()):
         """Output pixel (y, x)'s light (premultiplied by coverage), coverage and number of surface
         shadings, from its samples' ``keys`` and the floor; where ``write_depth`` (and sprites read
-        it), each sample's depth into ``sample_depth``."""
+        it), each sample's depth into ``sample_depth``; with the particles' light where ``particles``."""
         s = ti.static(self.ss)
         # The ray moves by step_x, step_y over one image pixel (rays are affine in the pixel position).
         origin, step_x, step_y = self._pixel_steps(view)
@@ -686,7 +737,7 @@ class GeometryRenderer:
         coverage = 0.0
         shadings = 0
         if empty:
-            color, coverage, t = self._floor_pixel(ray, origin, step_x, step_y)
+            color, coverage, t = self._floor_pixel(ray, origin, step_x, step_y, particles)
             if ti.static(self.depth_read and write_depth):
                 for sy, sx in ti.static(ti.ndrange(s, s)):
                     depth = 3.0e38
@@ -714,11 +765,12 @@ class GeometryRenderer:
                 # pattern filtered over the whole pixel (through the first sample's triangle,
                 # extended past its edge where the centre lies in a neighbour: uv and the
                 # normal are continuous across the edge they share).
-                color = self._shade_primitive(primitive, vec2((x + 0.5) * s, (y + 0.5) * s), view, s)
+                color = self._shade_primitive(primitive, vec2((x + 0.5) * s, (y + 0.5) * s), view, s, particles)
                 for b, ball in ti.static(enumerate(self.balls)):
                     if ti.static(ball[3]):
                         if primitive == BALL_BASE - b:
-                            color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball))
+                            color = self._shade_ball(ball, origin + ray * self._ray_ball(ray, origin, ball),
+                                                     particles)
                 coverage = 1.0
                 shadings = 1
                 if ti.static(self.depth_read and write_depth):
@@ -743,6 +795,9 @@ class GeometryRenderer:
                             if fade > 0.0:
                                 albedo = self.floor.albedo(cell, t, step_x / s, step_y / s, origin)
                                 color += albedo * (self.floor.light(ground, origin) * fade)
+                                if ti.static(self.has_particle_light and particles):
+                                    color += albedo * self.particle_light.irradiance(
+                                        ground, self.floor.normal(origin)) * fade
                                 covered += fade
                             depth, primitive = t, -1
                     if primitive >= 0:
@@ -752,8 +807,8 @@ class GeometryRenderer:
                         for b, ball in ti.static(enumerate(self.balls)):
                             if primitive == BALL_BASE - b:
                                 color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
-                                                          * depth)
-                        color += self._shade_primitive(primitive, q, view, 1)
+                                                          * depth, particles)
+                        color += self._shade_primitive(primitive, q, view, 1, particles)
                     if ti.static(self.depth_read and write_depth):
                         self.sample_depth[py, px] = depth
                 color /= s * s
@@ -761,7 +816,7 @@ class GeometryRenderer:
         return color, coverage, shadings
 
     @ti.func
-    def _floor_pixel(self, ray: vec3, origin: vec3, step_x: vec3, step_y: vec3):
+    def _floor_pixel(self, ray: vec3, origin: vec3, step_x: vec3, step_y: vec3, particles: ti.template()):
         """What the output pixel whose centre's ray is ``ray`` from the eye ``origin`` [m] shows of the
         floor alone (``step_x``, ``step_y``: the ray's change over one pixel): its light (premultiplied by
         coverage), coverage, and the view depth [m] of ``ray`` on the plane (-1: it misses the floor)."""
@@ -786,7 +841,10 @@ class GeometryRenderer:
                             light = self.floor.light(ground, origin)
                     else:
                         light = self.floor.light(ground, origin)
-                    color = self.floor.albedo(ray, t, step_x, step_y, origin) * (light * fade)
+                    albedo = self.floor.albedo(ray, t, step_x, step_y, origin)
+                    color = albedo * (light * fade)
+                    if ti.static(self.has_particle_light and particles):
+                        color += albedo * self.particle_light.irradiance(ground, self.floor.normal(origin)) * fade
                     coverage = fade
         return color, coverage, t
 
@@ -799,7 +857,7 @@ class GeometryRenderer:
         if ti.static(self.has_static):
             for sy, sx in ti.static(ti.ndrange(s, s)):
                 keys[sy * s + sx] = self.static_visibility[y * s + sy, x * s + sx]
-        color, coverage, _shadings = self._light(y, x, keys, view, False)
+        color, coverage, _shadings = self._light(y, x, keys, view, False, False)  # the backdrop: unlit by particles
         return color, coverage
 
     @ti.func
@@ -842,11 +900,15 @@ class GeometryRenderer:
         return out
 
     @ti.func
-    def _shade_ball(self, ball: ti.template(), surface: vec3) -> vec3:
+    def _shade_ball(self, ball: ti.template(), surface: vec3, particles: ti.template()) -> vec3:
         """Ball ``ball`` (centre, radius, pattern, solid) lit at the point ``surface`` [m] of its sphere."""
         n = (surface - vec3(ball[0])) / ball[1]
         uv = vec2(0.5 + ti.atan2(n.z, n.x) / (2.0 * math.pi), ti.acos(ti.math.clamp(n.y, -1.0, 1.0)) / math.pi)
-        return self._lit(ball[2](uv), n)
+        albedo = ball[2](uv)
+        color = self._lit(albedo, n)
+        if ti.static(self.has_particle_light and particles):
+            color += albedo * self.particle_light.irradiance(surface, n)
+        return color
 
     @ti.func
     def _ray_ball(self, ray: vec3, eye: vec3, ball: ti.template()) -> float:
@@ -881,7 +943,8 @@ class GeometryRenderer:
         return out
 
     @ti.func
-    def _shade_primitive(self, primitive: ti.i32, q: vec2, view: ti.template(), footprint: ti.template()) -> vec3:
+    def _shade_primitive(self, primitive: ti.i32, q: vec2, view: ti.template(), footprint: ti.template(),
+                         particles: ti.template()) -> vec3:
         """A triangle, tube, prop triangle or mesh facet lit at sample-grid point ``q`` (black for anything else)."""
         color = vec3(0.0)
         if ti.static(self.has_triangles):
@@ -892,7 +955,7 @@ class GeometryRenderer:
                 color = self._shade_segment(primitive - self.triangle_count, q, view)
         if ti.static(self.has_props):
             if self.props.first <= primitive < self.props.end:
-                color = self._shade_prop(primitive - self.props.first, q, view, footprint)
+                color = self._shade_prop(primitive - self.props.first, q, view, footprint, particles)
         if ti.static(self.has_meshes):
             if self.meshes.first <= primitive < self.meshes.end:
                 color = self._shade_mesh(primitive, q, view)

@@ -21,6 +21,7 @@ from engine.errors import EmberError
 from engine.render.bloom import Bloom
 from engine.render.camera import CAMERAS, Camera
 from engine.render.looks import LOOKS, NETWORK_LOOKS, Floor, Light, Mesh, Ribbon, Sprite, Surface, Tube, check_look
+from engine.render.particle_light import ParticleLight
 from engine.render.props import PROPS
 from engine.sim.collide import COLLIDERS, KillBox
 from engine.sim.distributions import DISTRIBUTIONS, Constant, as_distribution, check_lowest
@@ -354,6 +355,8 @@ class Scene:
             :class:`Ball`, :class:`Box`, :class:`Heightfield`,
             :class:`MeshProp`); one made with ``collide=`` is a collider too,
             after ``colliders`` in :attr:`all_colliders`.
+        particle_light: the light some kinds' particles cast on the floor, the props and the
+            balls (:class:`ParticleLight`), ``None`` for none.
         camera: a still :class:`Camera`, an :class:`Orbit` or a :class:`CameraPath`.
         bloom: a glow around the brightest light (:class:`Bloom`), or ``None``.
     """
@@ -381,6 +384,7 @@ class Scene:
     light: Light = field(default_factory=Light)
     floor: Floor | None = None
     props: tuple = ()
+    particle_light: ParticleLight | None = None
     bloom: Bloom | None = None
     seed: int = 0
 
@@ -433,6 +437,7 @@ class Scene:
             if not isinstance(force, FORCE_FIELDS):
                 raise EmberError(f"forces must be one of {', '.join(f.__name__ for f in FORCE_FIELDS)}, got {force!r}")
         self._check_gravitation()
+        self._check_particle_light()
         for collider in self.colliders:
             if not isinstance(collider, COLLIDERS):
                 raise EmberError(f"colliders must be one of {', '.join(c.__name__ for c in COLLIDERS)}, "
@@ -475,6 +480,16 @@ class Scene:
             if isinstance(self.kinds[self.kind_index(name)].look, Ribbon):
                 raise EmberError(f"particle kind {name!r} gravitates, and its bodies keep no history for a "
                                  f"Ribbon; give it a Streak or a Sprite")
+
+    def _check_particle_light(self) -> None:
+        if self.particle_light is None:
+            return
+        if not isinstance(self.particle_light, ParticleLight):
+            raise EmberError(f"particle_light must be a ParticleLight or None, got {self.particle_light!r}")
+        for name in self.particle_light.kinds:
+            self._check_kind("particle_light", name)
+        if self.floor is None and not self.props:
+            raise EmberError("particle_light lights the floor and the props, and the scene has neither")
 
     @property
     def network_kinds(self) -> set[str]:
