@@ -2,9 +2,11 @@
 
 Effects are declared as a :class:`Scene` (plain data), built once into
 Taichi fields and kernels with :func:`build`, and stepped frame by frame.
-Call :func:`init` before :func:`build`; importing this package starts nothing.
+Call :func:`init` before :func:`build`; importing this package starts nothing
+(and prints nothing: :mod:`engine.quiet_taichi`).
 """
 
+from engine import quiet_taichi  # noqa: F401 - first, so that Taichi is imported without its banner
 from engine.app.frames import frames
 from engine.app.runtime import init
 from engine.build.system import System

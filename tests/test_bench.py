@@ -208,11 +208,12 @@ def test_frame_writer_bytes_do_not_depend_on_encoder_threads(tmp_path):
 
 def test_bench_refuses_a_json_path_it_cannot_write_before_measuring(tmp_path):
     missing = tmp_path / "no" / "such" / "bench.json"
-    result = subprocess.run([sys.executable, "-m", "engine", "bench", "--quick", "--json", str(missing)],
+    result = subprocess.run([sys.executable, "-m", "engine", "--verbose", "bench", "--quick", "--json", str(missing)],
                             capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"error: --json: folder {missing.parent} does not exist"]
-    assert "Starting on arch" not in result.stdout + result.stderr  # nothing measured, Taichi never started
+    # Nothing measured: Taichi never started (with --verbose it says when it does).
+    assert "Starting on arch" not in result.stdout + result.stderr
 
 
 def test_preset_targets_take_the_slowest_and_the_median_preset():

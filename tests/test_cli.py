@@ -114,3 +114,19 @@ def test_errors_reach_the_shell_without_a_traceback(tmp_path):
     assert result.stderr == "error: size must look like WIDTHxHEIGHT, e.g. 1280x720; got 'big'\n"
     assert "Traceback" not in result.stdout + result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_command_line_says_nothing_of_taichi_unless_asked(tmp_path):
+    """Taichi prints its version banner at import and the arch at start-up: ember keeps both to itself,
+    shows the second with --verbose, and --quiet prints nothing at all."""
+    helped = run_cli("--help", cwd=tmp_path)
+    assert helped.returncode == 0 and helped.stdout.startswith("usage: ember")
+    assert "[Taichi]" not in helped.stdout + helped.stderr
+    quiet = run_cli("render", "fireworks", "--size", "32x18", "--frames", "2", "--arch", "cpu", "--quiet",
+                    "--out", str(tmp_path / "quiet"), cwd=tmp_path)
+    assert quiet.returncode == 0 and (quiet.stdout, quiet.stderr) == ("", "")
+    assert len(list((tmp_path / "quiet").glob("frame_*.png"))) == 2
+    told = run_cli("--verbose", "render", "fireworks", "--size", "32x18", "--frames", "1", "--arch", "cpu",
+                   "--out", str(tmp_path / "told"), cwd=tmp_path)
+    assert told.returncode == 0 and "[Taichi] Starting on arch=" in told.stdout
+    assert "frames        1 in" in told.stdout

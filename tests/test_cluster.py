@@ -22,7 +22,7 @@ ray = pytest.importorskip("ray")
 
 WIDTH, HEIGHT = 96, 54
 FRAMES = 12
-COMMON = ["--size", f"{WIDTH}x{HEIGHT}", "--frames", str(FRAMES), "--arch", "cpu", "--quiet"]
+COMMON = ["--size", f"{WIDTH}x{HEIGHT}", "--frames", str(FRAMES), "--arch", "cpu"]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -102,7 +102,7 @@ def test_ctrl_c_keeps_whole_frames_exits_130_and_resume_completes_them(serial, t
     assert_whole(out)
     monkeypatch.setattr(split_render, "write_bytes_atomically", write)
     (out / sorted(kept)[0]).write_bytes(b"not the frame")  # a damaged frame is rendered again, not kept
-    assert ember("render", "fountain", "--out", out, "--workers", 2, "--resume", "--quiet") == 0
+    assert ember("render", "fountain", "--out", out, "--workers", 2, "--resume") == 0
     assert f"{len(kept) - 1} kept from before" in capsys.readouterr().out
     assert hashes(out) == serial["fountain"]
 
@@ -163,7 +163,7 @@ def test_a_variant_is_the_render_with_its_values_and_the_in_process_wedge_agrees
 
 
 def test_wedge_resume_keeps_the_variants_whose_files_match(wedged, capsys):
-    assert ember("wedge", "fountain", *VARY, "--arch", "cpu", "--quiet", "--out", wedged, "--workers", 2,
+    assert ember("wedge", "fountain", *VARY, "--arch", "cpu", "--out", wedged, "--workers", 2,
                  "--sheet-frames", "5,-1", "--resume") == 0
     assert "0 rendered, 4 kept of 4" in capsys.readouterr().out
     entry = json.loads((wedged / wedge.MANIFEST_NAME).read_text())["variants"][1]

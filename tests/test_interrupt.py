@@ -19,7 +19,7 @@ from PIL import Image
 WIDTH, HEIGHT = 96, 54
 #: Long enough that the rockets of the first bursts have died and spawned their shells.
 FRAMES = 54
-RENDER = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--arch", "cpu", "--seed", "3", "--quiet",
+RENDER = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--arch", "cpu", "--seed", "3",
           "--threads", "2"]
 
 
@@ -76,7 +76,7 @@ def test_killed_render_leaves_whole_pngs_and_resumes_byte_identical(tmp_path, un
     refused = ember(*RENDER, "--frames", str(FRAMES), "--out", str(out))
     assert refused.returncode == 2 and "already holds" in refused.stderr and "--resume" in refused.stderr
     # ...but continues from its checkpoint, which knows the size, seed and length.
-    resumed = ember("render", "fireworks", "--arch", "cpu", "--quiet", "--out", str(out), "--resume")
+    resumed = ember("render", "fireworks", "--arch", "cpu", "--out", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert "resuming fireworks at frame" in resumed.stdout and "resumed" in resumed.stdout
     assert not list(out.glob("*.tmp"))
@@ -121,7 +121,7 @@ def test_overwrite_replaces_an_earlier_render(tmp_path):
 
 def test_the_default_render_goes_into_an_empty_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    result = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--quiet")
+    result = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu")
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "renders" / "fountain").iterdir()) == ["frame_0000.png",
                                                                                      "frame_0001.png"]
@@ -131,7 +131,7 @@ def test_the_default_render_goes_into_an_empty_folder(tmp_path, monkeypatch):
     assert again.stderr == ("error: output folder renders/fountain/ already holds 2 frames from an earlier render; "
                             "pass --overwrite to replace them or choose another --out\n")
     assert os.listdir(tmp_path) == ["renders"]
-    ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--quiet", "--overwrite",
+    ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu", "--overwrite",
           "--checkpoint-every", "1")
     kept = ember("render", "fountain", "--frames", "2", "--size", "32x18", "--arch", "cpu")
     assert kept.returncode == 2

@@ -35,7 +35,7 @@ imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="MP4 needs the vid
 WIDTH, HEIGHT, FRAMES = 96, 54, 16
 # fountain: a gradient background and visible droplets from the first frames.
 RENDER = ["render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--frames", str(FRAMES), "--seed", "3",
-          "--arch", "cpu", "--quiet"]
+          "--arch", "cpu"]
 
 
 def png_frames(directory):
@@ -215,7 +215,7 @@ def test_transparent_render_leaves_the_background_out(tmp_path):
     path = tmp_path / "alpha.apng"
     # Fireworks: rockets and sparks on an empty night sky, no floor.
     result = ember("render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--frames", "60", "--seed", "3",
-                   "--arch", "cpu", "--quiet", "--out", str(path), "--transparent")
+                   "--arch", "cpu", "--out", str(path), "--transparent")
     assert result.returncode == 0, result.stderr
     frames, _ = animation_frames(path)
     assert len(frames) == 60 and frames[-1].shape == (HEIGHT, WIDTH, 4)
@@ -230,7 +230,7 @@ def test_a_transparent_sequence_resumes_transparent(tmp_path):
     if "transparent" not in engine.World.render.__code__.co_varnames:
         pytest.skip("World.render has no transparent keyword in this tree")
     out = tmp_path / "alpha"
-    base = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "3", "--arch", "cpu", "--quiet",
+    base = ["render", "fireworks", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "3", "--arch", "cpu",
             "--out", str(out)]
     first = ember(*base, "--frames", "6", "--checkpoint-every", "3", "--transparent")
     assert first.returncode == 0, first.stderr
@@ -282,7 +282,7 @@ def wait_for_size(path, process, size=1, timeout=120.0):
         time.sleep(0.02)
 
 
-LONG = ["render", "fountain", "--size", "64x36", "--frames", "3000", "--arch", "cpu", "--quiet", "--threads", "1"]
+LONG = ["render", "fountain", "--size", "64x36", "--frames", "3000", "--arch", "cpu", "--threads", "1"]
 
 
 def test_a_killed_mp4_render_leaves_no_file_under_the_final_name(tmp_path):

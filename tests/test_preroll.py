@@ -51,7 +51,7 @@ def test_the_camera_s_time_starts_at_the_first_frame():
 
 
 def test_a_resumed_pre_rolled_render_is_the_render_in_one_go_and_a_checkpoint_keeps_its_pre_roll(tmp_path):
-    common = ["render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "2", "--arch", "cpu", "--quiet",
+    common = ["render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "2", "--arch", "cpu",
               "--preroll", str(PREROLL)]
     whole = ember(*common, "--frames", "6", "--out", str(tmp_path / "whole"))
     assert whole.returncode == 0, whole.stderr
@@ -64,7 +64,7 @@ def test_a_resumed_pre_rolled_render_is_the_render_in_one_go_and_a_checkpoint_ke
         name = f"frame_{k:04d}.png"
         assert (tmp_path / "whole" / name).read_bytes() == (tmp_path / "parts" / name).read_bytes(), name
     # --preroll is --set preroll: the same frames.
-    same = ember("render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "2", "--arch", "cpu", "--quiet",
+    same = ember("render", "fountain", "--size", f"{WIDTH}x{HEIGHT}", "--seed", "2", "--arch", "cpu",
                  "--set", f"preroll={PREROLL}", "--frames", "2", "--out", str(tmp_path / "set"))
     assert same.returncode == 0, same.stderr
     assert np.array_equal(np.asarray(Image.open(tmp_path / "set" / "frame_0001.png")),

@@ -13,8 +13,9 @@ from engine.errors import EmberError
 
 
 def ember(*args, env):
-    return subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True, text=True, env=env,
-                          timeout=300)
+    """``ember --verbose ARGS``: with --verbose, Taichi says when it starts, so a test can tell it did not."""
+    return subprocess.run([sys.executable, "-m", "engine", "--verbose", *args], capture_output=True, text=True,
+                          env=env, timeout=300)
 
 
 def without_display():

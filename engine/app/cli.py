@@ -43,6 +43,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ember", description="Render particle-effect presets to image sequences.")
+    parser.add_argument("--verbose", action="store_true",
+                        help="also print Taichi's start-up and log lines (which backend it starts on)")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_list(commands)
     _add_new(commands)
@@ -151,7 +153,8 @@ def _add_render(commands) -> None:
                              "(OUT/contact_sheet.png, or NAME.sheet.png beside NAME.gif)")
     parser.add_argument("--transparent", action="store_true",
                         help="RGBA frames with the background left out, for compositing (png, webp, apng)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print nothing but errors (and, if a signal stops it, the line that says so)")
     parser.add_argument("--profile", nargs="?", const=PROFILES[0], choices=PROFILES,
                         help="at the end, print to stderr the median time of each stage of a frame and its share "
                              "(the first frame, which compiles, apart); --profile=kernels adds Taichi's kernel "
@@ -196,7 +199,8 @@ def _add_wedge(commands) -> None:
     parser.add_argument("--transparent", action="store_true", help="RGBA frames without the background")
     parser.add_argument("--sheet-frames", metavar="F1,F2,...",
                         help="frames on the wedge sheet (-1: the last; default: at a third, two thirds and the end)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print nothing but errors (and, if a signal stops it, the line that says so)")
     parser.add_argument("--overwrite", action="store_true", help="replace an earlier wedge in the output folder")
     parser.add_argument("--resume", action="store_true",
                         help="keep the variants already rendered whose files match wedge.json; render the rest")
@@ -341,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ember`` console script; returns the exit code."""
     try:
         args = _parser().parse_args(argv)
+        runtime.set_verbose(args.verbose)
         if getattr(args, "effects", None):
             use_search_dirs(args.effects)
         return args.handler(args)

@@ -72,12 +72,13 @@ class RenderJob:
     out: Path
     arch: str
     threads: int | None
-    progress: bool
+    progress: bool  # the progress bar (on a terminal)
     checkpoint_every: int | None
     overwrite: bool
     resume_from: Path | None  # the checkpoint to continue from
     integrator: str | None = None
     precision: str = "f32"  # the simulation's float type, "f32" or "f64" (engine.sim.precision)
+    quiet: bool = False  # print nothing but errors, and the line of a stop
     format: str = "png"  # a key of engine.outputs.FORMATS
     sheet: Path | None = None  # where the contact sheet goes, if one is asked for
     transparent: bool = False  # RGBA frames without the background
@@ -399,7 +400,7 @@ def prepare(args) -> RenderJob:
             problems.append(str(error))
     raise_all(problems)
     return RenderJob(scene=scene, frames=frames, width=width, height=height, seed=seed, out=out,
-                     arch=args.arch, threads=args.threads, progress=not args.quiet,
+                     arch=args.arch, threads=args.threads, progress=not args.quiet, quiet=args.quiet,
                      checkpoint_every=checkpoint_every, overwrite=args.overwrite,
                      resume_from=outputs.checkpoint_path(name, out) if args.resume else None, integrator=integrator,
                      precision=getattr(args, "precision", "f32"),
@@ -441,9 +442,12 @@ def _recorders(job: RenderJob, world, sequence: bool) -> tuple[list, dict]:
 def execute(job: RenderJob) -> int:
     """Build, resume or clear, render and report; the exit code (130 or 143 when a signal stopped it)."""
     with GracefulStop() as stop:
-        summary = render(job, stop)
-    for line in summary.lines():
-        print(line)
+        summary = render(job, stop, announce=not job.quiet)
+    if not job.quiet:
+        for line in summary.lines():
+            print(line)
+    elif summary.stopped:
+        print(next(line for line in summary.lines() if line.startswith("stopped")), file=sys.stderr)
     if summary.profile is not None:
         lines = profile_lines(summary.profile, summary.handling_ms)
         if job.profile == "kernels":

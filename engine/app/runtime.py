@@ -6,6 +6,8 @@ Nothing in ``engine`` calls ``ti.init`` at import; the CLI and the tests call
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 
 import taichi as ti
@@ -34,6 +36,9 @@ _CACHE_CAP_VARIABLE = "TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES"
 
 #: The program :func:`init` started last and its settings: asked again for the same, it keeps it.
 _running: dict = {}
+
+#: Whether ti.init may print its start-up line ("Starting on arch=...") (``ember --verbose``).
+_speech = {"verbose": False}
 
 #: Every value ``--arch`` accepts.
 ARCHES = ("auto", "cpu", "gpu", "cuda", "vulkan", "metal")
@@ -102,8 +107,17 @@ def init(arch: str = "auto", threads: int | None = None, debug: bool = False, ke
     return ti.lang.impl.current_cfg().arch.name
 
 
+def set_verbose(verbose: bool) -> None:
+    """Let Taichi print its start-up line from the next :func:`init` on (``ember --verbose``), or not."""
+    _speech["verbose"] = bool(verbose)
+
+
 def _start(arch, options: dict, debug: bool) -> None:
-    ti.init(arch=arch, **options)
+    if _speech["verbose"]:
+        ti.init(arch=arch, **{**options, "log_level": ti.INFO})
+    else:
+        with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints the arch it starts on
+            ti.init(arch=arch, **options)
     taichi_frontend.lighten(full_positions=debug)
     _running.update(program=ti.lang.impl.get_runtime().prog, start=(arch, options, debug))
 

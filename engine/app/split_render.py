@@ -24,6 +24,7 @@ import hashlib
 import json
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -261,8 +262,9 @@ def execute(job: SplitJob) -> int:
     options = {"integrator": r.integrator} if r.integrator else {}
     world, _built = resident.world_for(r.scene, r.width, r.height, seed=r.seed, **options)
     verb = f"resuming {r.scene.name}: {len(missing)} of" if job.resume else f"rendering {r.scene.name}:"
-    print(f"{verb} {r.frames} frames at {r.width}x{r.height} on {backend} into {out}/, {len(chunks)} chunks of "
-          f"up to {job.chunk} frames on workers")
+    if not r.quiet:
+        print(f"{verb} {r.frames} frames at {r.width}x{r.height} on {backend} into {out}/, {len(chunks)} chunks "
+              f"of up to {job.chunk} frames on workers")
     write_manifest(manifest_path, manifest)
     tally, health, simulate_ms = _Tally(), Health(), MedianMeter()
     costs = cluster.Costs()
@@ -323,8 +325,8 @@ def execute(job: SplitJob) -> int:
         lines.append(f"stopped       by {stopped}; {tally.written} frames written, each whole; continue with --resume")
     lines.append(f"output        {out}/: {len(manifest['sha256'])} of {r.frames} frames, recorded in "
                  f"{manifest_path.name}")
-    for line in lines:
-        print(line)
+    for line in lines if not r.quiet else [line for line in lines if line.startswith("stopped")]:
+        print(line, file=sys.stderr if r.quiet else sys.stdout)
     return (128 + int(stop.received)) if stopped else 0
 
 

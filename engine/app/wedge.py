@@ -30,6 +30,7 @@ import hashlib
 import itertools
 import re
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -92,7 +93,7 @@ class WedgeJob:
     workers: int
     address: str | None
     threads: int | None
-    progress: bool
+    progress: bool  # the progress bar and the lines that say what runs and how it went (not --quiet)
     base: list  # the command line's own --set / --config overrides, as "key=value" text
     kept: dict = field(default_factory=dict)  # variant name -> its manifest entry, for those --resume keeps
     previous: dict | None = None  # the manifest before this run
@@ -383,9 +384,11 @@ def execute(job: WedgeJob) -> int:
     todo = [v for v in job.variants if v.name not in job.kept]
     first = job.variants[0].job
     frames_total = sum(v.job.frames for v in todo)
-    print(f"wedge of {job.preset}: {len(job.variants)} variants of {first.frames} frames at "
-          f"{first.width}x{first.height} into {job.out}/" + (f", {len(job.kept)} kept from before" if job.kept else "")
-          + (f", on {job.workers} workers" if job.on_ray else ", in turn in this process"))
+    if job.progress:  # not --quiet
+        print(f"wedge of {job.preset}: {len(job.variants)} variants of {first.frames} frames at "
+              f"{first.width}x{first.height} into {job.out}/"
+              + (f", {len(job.kept)} kept from before" if job.kept else "")
+              + (f", on {job.workers} workers" if job.on_ray else ", in turn in this process"))
     entries = dict(job.kept)
     manifest = _manifest(job, entries)
     write_manifest(job.out / MANIFEST_NAME, manifest)
@@ -444,7 +447,10 @@ def execute(job: WedgeJob) -> int:
         lines.append(f"stopped       by {stopped.signal_name or 'a stop request'}; {len(job.variants) - len(entries)} "
                      "variants not rendered, every file on disk is complete; continue with --resume")
     lines.append(f"output        {job.out}/{MANIFEST_NAME}" + (f" and {sheet.name}" if sheet else ""))
-    print("\n".join(lines))
+    if job.progress:  # not --quiet
+        print("\n".join(lines))
+    elif stopped is not None:
+        print(next(line for line in lines if line.startswith("stopped")), file=sys.stderr)
     return stopped.exit_code if stopped is not None else 0
 
 
