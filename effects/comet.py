@@ -14,6 +14,7 @@ from engine import (
     Emitter,
     Gradient,
     InCone,
+    Noise,
     ParticleKind,
     Point,
     Ribbon,
@@ -69,7 +70,7 @@ def scene() -> Scene:
         size=Uniform(0.03, 0.07),
         drag=Drag(coefficient=1.0, area=2e-6),
         collides=False,
-        look=Sprite(intensity=0.35, fade=1.5),
+        look=Sprite(intensity=0.35, fade=1.5, opacity_noise=Noise(amplitude=0.6, frequency=5.0)),  # glints
     )
     # Fragments: pieces that break off part-way and trace their own ribbons, orange and short.
     fragment = ParticleKind(

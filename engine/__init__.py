@@ -12,7 +12,20 @@ from engine.app.runtime import init
 from engine.build.system import System
 from engine.build.world import World, build
 from engine.errors import EmberError
-from engine.render import Bloom, Camera, CameraPath, Curve, Dot, Flipbook, Gradient, Hidden, Orbit, Sprite, Texture
+from engine.render import (
+                           Bloom,
+                           Camera,
+                           CameraPath,
+                           Curve,
+                           Dot,
+                           Flipbook,
+                           Gradient,
+                           Hidden,
+                           Noise,
+                           Orbit,
+                           Sprite,
+                           Texture,
+)
 from engine.render.looks import Checker, Floor, Light, Mesh, Ribbon, Solid, Streak, Stripes, Surface, Tube
 from engine.render.particle_light import ParticleLight
 from engine.render.props import Ball, Box, Heightfield, MeshProp
@@ -24,16 +37,16 @@ from engine.sim.emit.obj import load_obj
 from engine.sim.emit.orbit import OrbitingDisk
 from engine.sim.forces import Air, Attractor, CurlNoise, Drag, Gravitation, Gravity, Repeller, Vortex
 from engine.sim.springs import (
-    Keyframes,
-    Oscillation,
-    Pin,
-    SelfCollision,
-    SpringLayer,
-    SpringNetwork,
-    cloth_grid,
-    grid_index,
-    rope,
-    soft_lattice,
+                           Keyframes,
+                           Oscillation,
+                           Pin,
+                           SelfCollision,
+                           SpringLayer,
+                           SpringNetwork,
+                           cloth_grid,
+                           grid_index,
+                           rope,
+                           soft_lattice,
 )
 
 __all__ = [
@@ -41,8 +54,8 @@ __all__ = [
     "Checker", "Choice", "Constant", "Contact", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag",
     "EmberError", "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Heightfield",
     "HeightfieldCollider", "Hidden", "InCone", "Keyframes", "KillBox", "Light", "Mesh", "MeshCollider", "MeshProp",
-    "MeshSurface", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "ParticleLight", "Pin", "Plane",
-    "Point", "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid", "Spawn", "Sphere",
+    "MeshSurface", "Noise", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "ParticleLight", "Pin",
+    "Plane", "Point", "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid", "Spawn", "Sphere",
     "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes", "Surface", "System", "Texture",
     "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid", "frames", "grid_index", "init", "load_obj",
     "rope", "soft_lattice",

@@ -52,3 +52,32 @@ def test_a_curve_over_an_unknown_input_is_refused():
         Curve(((0.0, 1.0), (1.0, 2.0)), over="sped")
     with pytest.raises(EmberError, match="Curve key age must be in"):
         Curve(((0.0, 1.0), (3.0, 2.0)))  # over life, keys are normalised ages
+
+
+def test_noise_wobbles_each_particle_its_own_way_within_its_amplitude_and_smoothly():
+    """Opacity noise of amplitude 0.4 at 3 Hz on 500 particles born together: every factor lies in
+    [0.6, 1.4]; they differ between particles; their mean is 1 (value noise of uniform knots in [-1, 1]
+    has mean 0 and a standard deviation under 0.58: five standard errors of 500 draws, 0.4 · 0.13); a
+    frame later (1/30 s) none has moved more than the noise's steepest slope allows, 3 · A · f · dt; and
+    the same scene gives the same wobble."""
+    noise = engine.Noise(amplitude=0.4, frequency=3.0, seed=7)
+    look = Sprite(fade=0.0, opacity_noise=noise, size_noise=engine.Noise(amplitude=0.2, frequency=1.0))
+    kind = ParticleKind("p", size=0.1, color=(1.0, 1.0, 1.0), look=look)
+    scene = Scene(name="wobble", description="", kinds=(kind,), capacity=600, gravity=(0.0, 0.0, 0.0),
+                  emitters=(Emitter("p", shape=Point(), bursts=(Burst(0.0, 500),)),))
+    world = engine.build(scene, 32, 18, seed=2)
+    for _ in range(10):
+        world.step()
+    live = world.pool.live_mask()
+    _, before, radius = (a[live] for a in DrawnLooks(world.appearance).read())
+    assert before.min() >= 0.6 - 1e-6 and before.max() <= 1.4 + 1e-6
+    assert np.unique(np.round(before, 5)).size > 400
+    assert abs(before.mean() - 1.0) < 5 * 0.4 * 0.58 / np.sqrt(500)
+    assert radius.min() >= 0.1 * 0.8 - 1e-6 and radius.max() <= 0.1 * 1.2 + 1e-6
+    world.step()
+    _, after, _ = (a[live] for a in DrawnLooks(world.appearance).read())
+    assert np.abs(after - before).max() <= 3.0 * 0.4 * 3.0 / 30.0 + 1e-6
+    again = engine.build(scene, 32, 18, seed=2)
+    for _ in range(11):
+        again.step()
+    np.testing.assert_array_equal(DrawnLooks(again.appearance).read()[1][live], after)

@@ -81,9 +81,10 @@ def plan_attributes(scene: Scene, extra: tuple[str, ...] = ()) -> dict[str, Attr
 
 
 def _keyed_on_age(kind) -> bool:
-    """Whether a curve of the kind's look is keyed on its age in seconds."""
+    """Whether a curve of the kind's look is keyed on its age in seconds, or a noise of it runs with its age."""
     return any(getattr(getattr(kind.look, label, None), "over", None) == "age"
-               for label in ("color_over_life", "opacity_over_life", "size_over_life"))
+               for label in ("color_over_life", "opacity_over_life", "size_over_life")) \
+        or any(getattr(kind.look, label, None) is not None for label in ("opacity_noise", "size_noise"))
 
 
 def records_contact(kind) -> bool:

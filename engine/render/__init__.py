@@ -2,9 +2,9 @@
 
 from engine.render.bloom import Bloom
 from engine.render.camera import Camera, CameraPath, Orbit
-from engine.render.curves import Curve, Gradient
+from engine.render.curves import Curve, Gradient, Noise
 from engine.render.looks import Dot, Hidden, Sprite
 from engine.render.textures import Flipbook, Texture
 
-__all__ = ["Bloom", "Camera", "CameraPath", "Curve", "Dot", "Flipbook", "Gradient", "Hidden", "Orbit", "Sprite",
-           "Texture"]
+__all__ = ["Bloom", "Camera", "CameraPath", "Curve", "Dot", "Flipbook", "Gradient", "Hidden", "Noise", "Orbit",
+           "Sprite", "Texture"]

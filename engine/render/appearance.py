@@ -23,10 +23,16 @@ from engine.render.looks import Dot, Hidden, Ribbon, Sprite, Streak
 from engine.render.textures import TEXTURE_SIZE, Flipbook, shape_layers, support_radius
 from engine.sim import fields
 from engine.sim.pool import ParticlePool
+from engine.sim.rng import uniform01
 
 vec2 = ti.math.vec2
 vec3 = ti.math.vec3
 vec4 = ti.math.vec4
+
+
+def _noise(noise) -> tuple | None:
+    """A :class:`~engine.render.curves.Noise` as compile-time numbers, or None."""
+    return None if noise is None else (float(noise.amplitude), float(noise.frequency), int(noise.seed))
 
 
 @dataclass
@@ -65,6 +71,10 @@ class KindLook:
         self.color_row = self.opacity_row = self.size_row = -1
         self.color_input = self.opacity_input = self.size_input = ("life", 0.0, 1.0)
         self.has_color_curve = self.has_opacity_curve = self.has_size_curve = False
+        # Wobbles of brightness or opacity, and of the radius: (amplitude, frequency, seed) or None.
+        self.opacity_noise = _noise(getattr(look, "opacity_noise", None))
+        self.size_noise = _noise(getattr(look, "size_noise", None))
+        self.has_opacity_noise, self.has_size_noise = self.opacity_noise is not None, self.size_noise is not None
         # A ribbon's curves along its length, head 0 to tail 1 (rows in the table, -1 for none).
         self.color_length_row = self.opacity_length_row = self.width_length_row = -1
         self.layer_base, self.layer_count = 0, 1
@@ -177,6 +187,8 @@ class Appearance:
             opacity = ti.pow(1.0 - a, kind.look.fade)
         if ti.static(kind.has_opacity_curve):
             opacity *= self._curve(i, kind.opacity_row, kind.opacity_input, a).x
+        if ti.static(kind.has_opacity_noise):
+            opacity *= self._wobble(i, kind.opacity_noise, 0)
         return color * kind.look.intensity, opacity
 
     @ti.func
@@ -191,7 +203,25 @@ class Appearance:
             size *= 1.0 - kind.look.shrink * a
         if ti.static(kind.has_size_curve):
             size *= self._curve(i, kind.size_row, kind.size_input, a).x
+        if ti.static(kind.has_size_noise):
+            size *= self._wobble(i, kind.size_noise, 1)
         return size
+
+    @ti.func
+    def _wobble(self, i: ti.i32, noise: ti.template(), which: ti.template()) -> float:
+        """1 + amplitude · n(frequency · age) for slot ``i``, at least 0 (:class:`~engine.render.curves.Noise`):
+        value noise, a uniform draw in [−1, 1] at each whole u = frequency · age, smoothstepped between.
+        ``which`` (0 opacity, 1 size) gives the two noises of a look draws of their own."""
+        amplitude, frequency, seed = ti.static(noise)
+        u = ti.max(self.pool.age[i], 0.0) * frequency
+        knot = ti.floor(u)
+        f = u - knot
+        k = ti.cast(ti.cast(knot, ti.i32), ti.u32)
+        stream = ti.static((seed * 2 + which) & 0xFFFFFFFF)
+        before = 2.0 * uniform01(ti.u32(i), k, ti.u32(stream)) - 1.0
+        after = 2.0 * uniform01(ti.u32(i), k + ti.u32(1), ti.u32(stream)) - 1.0
+        n = before + (after - before) * (f * f * (3.0 - 2.0 * f))
+        return ti.max(1.0 + amplitude * n, 0.0)
 
     @ti.func
     def angle(self, i: ti.i32) -> float:

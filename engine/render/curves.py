@@ -196,3 +196,26 @@ class Gradient(_Keyed):
         self._check("Gradient", 3)
         if any(min(v) < 0.0 for _, v in self.keys):
             raise EmberError("Gradient colours must not be negative")
+
+
+@checks.suggest_keywords
+@dataclass(frozen=True)
+class Noise:
+    """A smooth random wobble of a look's value, its own for each particle: the value times
+    ``1 + amplitude · n(frequency · age)``, never below 0 (flickering embers, pulsing glows).
+
+    n is value noise in [−1, 1]: a random number per particle at each whole multiple of
+    1 / ``frequency`` seconds of its age, eased between them (smoothstep), so the wobble
+    changes at about ``frequency`` [Hz] and no faster than 3 · amplitude · frequency per
+    second. The draws are a hash of the particle's slot, the knot and ``seed``: the same in
+    every run, on every backend, whatever the thread count.
+    """
+
+    amplitude: float = 0.3
+    frequency: float = 4.0
+    seed: int = 0
+
+    def __post_init__(self):
+        checks.non_negative("Noise.amplitude", self.amplitude)
+        checks.positive("Noise.frequency", self.frequency)
+        checks.count("Noise.seed", self.seed, maximum=checks.MAX_SEED)

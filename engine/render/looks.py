@@ -14,7 +14,7 @@ import taichi as ti
 from engine import checks
 from engine.errors import EmberError
 from engine.render import meshes
-from engine.render.curves import Curve, Gradient
+from engine.render.curves import Curve, Gradient, Noise
 from engine.render.textures import check_shape
 from engine.sim.emit.obj import load_obj
 
@@ -38,6 +38,10 @@ def _check_common(look) -> None:
             raise EmberError(f"{owner}.{label} must be a Curve, got {curve!r}")
         if curve.lowest < 0.0:
             raise EmberError(f"{owner}.{label} must not go below 0, got a key of {curve.lowest:g}")
+    for label in ("opacity_noise", "size_noise"):
+        noise = getattr(look, label, None)
+        if noise is not None and not isinstance(noise, Noise):
+            raise EmberError(f"{owner}.{label} must be a Noise(amplitude, frequency), got {noise!r}")
 
 
 @checks.suggest_keywords
@@ -62,6 +66,8 @@ class Sprite:
         opacity_over_life: a :class:`Curve` multiplying brightness (``add``)
             or opacity (``over``) over life.
         size_over_life: a :class:`Curve` multiplying the radius over life.
+        opacity_noise, size_noise: a :class:`Noise` wobbling the brightness (``add``) or
+            opacity (``over``), or the radius, each particle its own way (flicker, pulse).
         soft: soft-particle distance [m]: the sprite fades out over this
             depth in front of opaque geometry instead of cutting into it
             (0: a hard cut).
@@ -81,6 +87,8 @@ class Sprite:
     color_over_life: Gradient | None = None
     opacity_over_life: Curve | None = None
     size_over_life: Curve | None = None
+    opacity_noise: Noise | None = None
+    size_noise: Noise | None = None
     soft: float = 0.0
     lit: bool = False
 
@@ -102,7 +110,7 @@ class Sprite:
 class Dot:
     """A point: one pixel's worth of light, split bilinearly over four pixels.
 
-    ``fade``, ``flash``, ``intensity`` and the colour and opacity curves as for sprites.
+    ``fade``, ``flash``, ``intensity``, the colour and opacity curves and ``opacity_noise`` as for sprites.
     """
 
     intensity: float = 1.0
@@ -110,6 +118,7 @@ class Dot:
     flash: float = 0.0
     color_over_life: Gradient | None = None
     opacity_over_life: Curve | None = None
+    opacity_noise: Noise | None = None
 
     def __post_init__(self):
         _check_common(self)
@@ -131,8 +140,8 @@ class Streak:
     """A line from where the particle was at the start of the frame to where it is
     now (seed: "Lines (from last position to current position)"): motion blur for
     sparks and rain. As wide as the particle's size (radius, m), at least a pixel,
-    with an anti-aliased edge; ``fade``, ``flash``, ``intensity`` and the
-    over-life curves as for sprites.
+    with an anti-aliased edge; ``fade``, ``flash``, ``intensity``, the
+    over-life curves and the noises as for sprites.
     """
 
     intensity: float = 1.0
@@ -141,6 +150,8 @@ class Streak:
     color_over_life: Gradient | None = None
     opacity_over_life: Curve | None = None
     size_over_life: Curve | None = None
+    opacity_noise: Noise | None = None
+    size_noise: Noise | None = None
 
     def __post_init__(self):
         _check_common(self)
@@ -159,8 +170,8 @@ class Ribbon:
     frames, from the particle (the head) back to the tail: trails of comets, sparklers, tracer rounds.
 
     The strip is as wide as twice the particle's size (radius, m) at the head, times
-    ``width_over_length``; its light is the particle's (``intensity``, ``fade``, ``flash``
-    and the over-life curves as for sprites) times ``color_over_length`` and
+    ``width_over_length``; its light is the particle's (``intensity``, ``fade``, ``flash``,
+    the over-life curves and the noises as for sprites) times ``color_over_length`` and
     ``opacity_over_length``, which run from 0 at the head to 1 at the tail. Segments meet at
     mitred joints, so no pixel is lit twice where the strip bends; light adds (additive).
     The pool keeps ``length`` positions per slot for it, allocated only where a ribbon is drawn.
@@ -177,6 +188,8 @@ class Ribbon:
     color_over_length: Gradient | None = None
     opacity_over_length: Curve | None = field(default_factory=lambda: Curve(((0.0, 1.0), (1.0, 0.0))))
     width_over_length: Curve | None = None
+    opacity_noise: Noise | None = None
+    size_noise: Noise | None = None
 
     def __post_init__(self):
         _check_common(self)

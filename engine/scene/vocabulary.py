@@ -7,7 +7,7 @@ same set, so a class made public is also writable in values.
 
 from engine.render.bloom import Bloom
 from engine.render.camera import Camera, CameraPath, Orbit
-from engine.render.curves import Curve, Gradient
+from engine.render.curves import Curve, Gradient, Noise
 from engine.render.looks import (
     Checker,
     Dot,
@@ -39,9 +39,9 @@ SPEC_CLASSES = (
     Air, AlongNormal, Attractor, Ball, Bloom, Box, BoxCollider, Burst, Camera, CameraPath, Checker, Choice, Constant,
     Contact, CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian, Gradient, Gravitation,
     Gravity, Heightfield, HeightfieldCollider, Hidden, InCone, Keyframes, KillBox, Light, Mesh, MeshCollider, MeshProp,
-    MeshSurface, OnSphere, Orbit, OrbitingDisk, Oscillation, ParticleKind, ParticleLight, Pin, Plane, Point, Points,
-    Repeller, Ribbon, Scene, Segment, SelfCollision, Solid, Spawn, Sphere, SphereCollider, SpringLayer, SpringNetwork,
-    Sprite, Streak, Stripes, Surface, Texture, Trail, Tube, Uniform, Vortex,
+    MeshSurface, Noise, OnSphere, Orbit, OrbitingDisk, Oscillation, ParticleKind, ParticleLight, Pin, Plane, Point,
+    Points, Repeller, Ribbon, Scene, Segment, SelfCollision, Solid, Spawn, Sphere, SphereCollider, SpringLayer,
+    SpringNetwork, Sprite, Streak, Stripes, Surface, Texture, Trail, Tube, Uniform, Vortex,
 )
 
 #: Class name -> class, for the value reader.
