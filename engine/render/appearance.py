@@ -30,6 +30,13 @@ vec3 = ti.math.vec3
 vec4 = ti.math.vec4
 
 
+def _baked(curve, rows: list) -> int:
+    """Append ``curve``'s table to ``rows`` as three columns (a scalar curve's repeated); its row."""
+    table = curve.table()
+    rows.append(table if table.ndim == 2 else np.repeat(table[:, None], 3, axis=1))
+    return len(rows) - 1
+
+
 def _noise(noise) -> tuple | None:
     """A :class:`~engine.render.curves.Noise` as compile-time numbers, or None."""
     return None if noise is None else (float(noise.amplitude), float(noise.frequency), int(noise.seed))
@@ -101,18 +108,14 @@ class Appearance:
                                 ("size_over_life", "size")):
                 curve = getattr(look, label, None)
                 if curve is not None:
-                    table = curve.table()
-                    rows.append(table if table.ndim == 2 else np.repeat(table[:, None], 3, axis=1))
-                    setattr(kind, f"{attr}_row", len(rows) - 1)
+                    setattr(kind, f"{attr}_row", _baked(curve, rows))
                     low, high = curve.span
                     setattr(kind, f"{attr}_input", (curve.over, float(low), 1.0 / (high - low)))
             for label, attr in (("color_over_length", "color_length"), ("opacity_over_length", "opacity_length"),
                                 ("width_over_length", "width_length")):
                 curve = getattr(look, label, None)
                 if curve is not None:
-                    table = curve.table()
-                    rows.append(table if table.ndim == 2 else np.repeat(table[:, None], 3, axis=1))
-                    setattr(kind, f"{attr}_row", len(rows) - 1)
+                    setattr(kind, f"{attr}_row", _baked(curve, rows))
             kind.has_color_curve = kind.color_row >= 0
             kind.has_opacity_curve = kind.opacity_row >= 0
             kind.has_size_curve = kind.size_row >= 0

@@ -110,46 +110,7 @@ class GeometryRenderer:
         self.light_direction = light.direction
         self.light_intensity = light.intensity
         self.ambient = light.ambient
-        triangles, triangle_look, segments, segment_look = [], [], [], []
-        self.surface_filtered, self.tubes = [], []
-        uvs = np.zeros((max(int(offsets[-1]), 1), 2), np.float32)
-        for network, offset in zip(networks, offsets):
-            look = network.look
-            if isinstance(look, Surface) and len(network.triangles):
-                triangles.append(network.triangles + offset)
-                triangle_look.append(np.full(len(network.triangles), len(self.surface_filtered)))
-                self.surface_filtered.append(look.pattern.filtered_func())
-                uvs[offset:offset + network.node_count] = network.uvs
-            elif isinstance(look, Tube) and len(network.segments):
-                segments.append(network.segments + offset)
-                segment_look.append(np.full(len(network.segments), len(self.tubes)))
-                self.tubes.append((look.radius, look.color))
-        self.triangle_count = int(sum(len(t) for t in triangles))
-        self.segment_count = int(sum(len(s) for s in segments))
-        self.triangle_nodes = fields.vector(3, ti.i32, max(self.triangle_count, 1))
-        self.triangle_look = fields.scalar(ti.i32, max(self.triangle_count, 1))
-        self.segment_nodes = fields.vector(2, ti.i32, max(self.segment_count, 1))
-        self.segment_look = fields.scalar(ti.i32, max(self.segment_count, 1))
-        if self.triangle_count:
-            all_triangles = np.concatenate(triangles)
-            fields.fill(self.triangle_nodes, all_triangles.astype(np.int32))
-            fields.fill(self.triangle_look, np.concatenate(triangle_look).astype(np.int32))
-            # Smooth shading: each node's normal is the area-weighted mean of its
-            # triangles' normals, gathered through a fixed adjacency list.
-            start, rows, _corners = adjacency(len(uvs), all_triangles)
-            self.node_triangle_start = fields.scalar(ti.i32, len(start))
-            fields.fill(self.node_triangle_start, start)
-            self.node_triangle = fields.scalar(ti.i32, max(len(rows), 1))
-            fields.fill(self.node_triangle, rows)
-            self.node_normal = fields.vector(3, float, len(uvs))
-            self.triangle_normal = fields.vector(3, float, self.triangle_count)
-            # Each triangle's corners on the sample grid, (x, y, view depth) a row, projected once a frame.
-            self.triangle_screen = fields.matrix(3, 3, float, self.triangle_count)
-        if self.segment_count:
-            fields.fill(self.segment_nodes, np.concatenate(segments).astype(np.int32))
-            fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
-        self.node_uv = fields.vector(2, float, len(uvs))
-        fields.fill(self.node_uv, uvs)
+        self._allocate_networks(networks, offsets)
         balls, prop_meshes = split_props(props)
         # What does not move (the floor, props and balls) is kept while the camera is still (see draw).
         self.has_static = bool(balls) or bool(prop_meshes)
@@ -193,6 +154,50 @@ class GeometryRenderer:
         self.cached = False  # whether the last draw used the still scene
         self.still_version = 0  # counts the changes of the still scene's view, for the backdrop
         self.view = None  # the View of the last draw
+
+    def _allocate_networks(self, networks, offsets) -> None:
+        """The networks' surfaces (triangles, each node's uv and smooth normal) and tubes (segments), in
+        fields; each look's pattern compiled once."""
+        triangles, triangle_look, segments, segment_look = [], [], [], []
+        self.surface_filtered, self.tubes = [], []
+        uvs = np.zeros((max(int(offsets[-1]), 1), 2), np.float32)
+        for network, offset in zip(networks, offsets):
+            look = network.look
+            if isinstance(look, Surface) and len(network.triangles):
+                triangles.append(network.triangles + offset)
+                triangle_look.append(np.full(len(network.triangles), len(self.surface_filtered)))
+                self.surface_filtered.append(look.pattern.filtered_func())
+                uvs[offset:offset + network.node_count] = network.uvs
+            elif isinstance(look, Tube) and len(network.segments):
+                segments.append(network.segments + offset)
+                segment_look.append(np.full(len(network.segments), len(self.tubes)))
+                self.tubes.append((look.radius, look.color))
+        self.triangle_count = int(sum(len(t) for t in triangles))
+        self.segment_count = int(sum(len(s) for s in segments))
+        self.triangle_nodes = fields.vector(3, ti.i32, max(self.triangle_count, 1))
+        self.triangle_look = fields.scalar(ti.i32, max(self.triangle_count, 1))
+        self.segment_nodes = fields.vector(2, ti.i32, max(self.segment_count, 1))
+        self.segment_look = fields.scalar(ti.i32, max(self.segment_count, 1))
+        if self.triangle_count:
+            all_triangles = np.concatenate(triangles)
+            fields.fill(self.triangle_nodes, all_triangles.astype(np.int32))
+            fields.fill(self.triangle_look, np.concatenate(triangle_look).astype(np.int32))
+            # Smooth shading: each node's normal is the area-weighted mean of its
+            # triangles' normals, gathered through a fixed adjacency list.
+            start, rows, _corners = adjacency(len(uvs), all_triangles)
+            self.node_triangle_start = fields.scalar(ti.i32, len(start))
+            fields.fill(self.node_triangle_start, start)
+            self.node_triangle = fields.scalar(ti.i32, max(len(rows), 1))
+            fields.fill(self.node_triangle, rows)
+            self.node_normal = fields.vector(3, float, len(uvs))
+            self.triangle_normal = fields.vector(3, float, self.triangle_count)
+            # Each triangle's corners on the sample grid, (x, y, view depth) a row, projected once a frame.
+            self.triangle_screen = fields.matrix(3, 3, float, self.triangle_count)
+        if self.segment_count:
+            fields.fill(self.segment_nodes, np.concatenate(segments).astype(np.int32))
+            fields.fill(self.segment_look, np.concatenate(segment_look).astype(np.int32))
+        self.node_uv = fields.vector(2, float, len(uvs))
+        fields.fill(self.node_uv, uvs)
 
     @staticmethod
     def sample_layout(width: int, height: int, supersample: int = SUPERSAMPLE, still: bool = False,
@@ -777,42 +782,55 @@ class GeometryRenderer:
                     for sy, sx in ti.static(ti.ndrange(s, s)):
                         self.sample_depth[y * s + sy, x * s + sx] = self._key_depth(keys[sy * s + sx])
             else:
-                covered = 0.0
-                for sy, sx in ti.static(ti.ndrange(s, s)):
-                    py, px = y * s + sy, x * s + sx
-                    key = keys[sy * s + sx]
-                    depth = 3.0e38
-                    primitive = -1
-                    if key != ti.u64(EMPTY):
-                        depth = self._key_depth(key)
-                        primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
-                    if ti.static(self.has_floor):
-                        cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
-                        t = self.floor.distance(cell, origin)
-                        if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
-                            ground = origin + cell * t
-                            fade = self.floor.fade(ground, origin)
-                            if fade > 0.0:
-                                albedo = self.floor.albedo(cell, t, step_x / s, step_y / s, origin)
-                                color += albedo * (self.floor.light(ground, origin) * fade)
-                                if ti.static(self.has_particle_light and particles):
-                                    color += albedo * self.particle_light.irradiance(
-                                        ground, self.floor.normal(origin)) * fade
-                                covered += fade
-                            depth, primitive = t, -1
-                    if primitive >= 0:
-                        q = vec2(px + 0.5, py + 0.5)
-                        covered += 1.0
-                        shadings += 1
-                        for b, ball in ti.static(enumerate(self.balls)):
-                            if primitive == BALL_BASE - b:
-                                color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
-                                                          * depth, particles)
-                        color += self._shade_primitive(primitive, q, view, 1, particles)
-                    if ti.static(self.depth_read and write_depth):
-                        self.sample_depth[py, px] = depth
-                color /= s * s
-                coverage = covered / (s * s)
+                color, coverage, shadings = self._light_per_sample(y, x, keys, view, write_depth, particles)
+        return color, coverage, shadings
+
+    @ti.func
+    def _light_per_sample(self, y: ti.i32, x: ti.i32, keys, view: ti.template(), write_depth: ti.template(),
+                          particles: ti.template()):
+        """:meth:`_light` of a pixel that an outline, a second surface or the floor crosses: each sample
+        shaded on its own, its primitive or the floor nearer than it, and the average taken."""
+        s = ti.static(self.ss)
+        origin, step_x, step_y = self._pixel_steps(view)
+        ray = sample_ray(view, self.pixel_raster, y, x)
+        color = vec3(0.0)
+        shadings = 0
+        covered = 0.0
+        for sy, sx in ti.static(ti.ndrange(s, s)):
+            py, px = y * s + sy, x * s + sx
+            key = keys[sy * s + sx]
+            depth = 3.0e38
+            primitive = -1
+            if key != ti.u64(EMPTY):
+                depth = self._key_depth(key)
+                primitive = ti.cast(key & ti.u64(0xFFFFFFFF), ti.i32)
+            if ti.static(self.has_floor):
+                cell = ray + step_x * ((sx + 0.5) / s - 0.5) + step_y * ((sy + 0.5) / s - 0.5)
+                t = self.floor.distance(cell, origin)
+                if 0.0 < t < depth:  # a tie goes to the primitive, as its lower id did
+                    ground = origin + cell * t
+                    fade = self.floor.fade(ground, origin)
+                    if fade > 0.0:
+                        albedo = self.floor.albedo(cell, t, step_x / s, step_y / s, origin)
+                        color += albedo * (self.floor.light(ground, origin) * fade)
+                        if ti.static(self.has_particle_light and particles):
+                            color += albedo * self.particle_light.irradiance(
+                                ground, self.floor.normal(origin)) * fade
+                        covered += fade
+                    depth, primitive = t, -1
+            if primitive >= 0:
+                q = vec2(px + 0.5, py + 0.5)
+                covered += 1.0
+                shadings += 1
+                for b, ball in ti.static(enumerate(self.balls)):
+                    if primitive == BALL_BASE - b:
+                        color += self._shade_ball(ball, origin + sample_ray(view, self.raster, py, px)
+                                                  * depth, particles)
+                color += self._shade_primitive(primitive, q, view, 1, particles)
+            if ti.static(self.depth_read and write_depth):
+                self.sample_depth[py, px] = depth
+        color /= s * s
+        coverage = covered / (s * s)
         return color, coverage, shadings
 
     @ti.func
