@@ -28,6 +28,7 @@ from engine.render import (
 )
 from engine.render.looks import Checker, Floor, Light, Mesh, Ribbon, Solid, Streak, Stripes, Surface, Tube
 from engine.render.particle_light import ParticleLight
+from engine.render.picture import Picture
 from engine.render.props import Ball, Box, Heightfield, MeshProp
 from engine.scene.spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
 from engine.sim.collide import BoxCollider, Contact, HeightfieldCollider, KillBox, MeshCollider, Plane, SphereCollider
@@ -54,9 +55,9 @@ __all__ = [
     "Checker", "Choice", "Constant", "Contact", "CurlNoise", "Curve", "Directional", "Disk", "Dot", "Drag",
     "EmberError", "Emitter", "Flipbook", "Floor", "Gaussian", "Gradient", "Gravitation", "Gravity", "Heightfield",
     "HeightfieldCollider", "Hidden", "InCone", "Keyframes", "KillBox", "Light", "Mesh", "MeshCollider", "MeshProp",
-    "MeshSurface", "Noise", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "ParticleLight", "Pin",
-    "Plane", "Point", "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid", "Spawn", "Sphere",
-    "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes", "Surface", "System", "Texture",
-    "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid", "frames", "grid_index", "init", "load_obj",
-    "rope", "soft_lattice",
+    "MeshSurface", "Noise", "OnSphere", "Orbit", "OrbitingDisk", "Oscillation", "ParticleKind", "ParticleLight",
+    "Picture", "Pin", "Plane", "Point", "Points", "Repeller", "Ribbon", "Scene", "Segment", "SelfCollision", "Solid",
+    "Spawn", "Sphere", "SphereCollider", "SpringLayer", "SpringNetwork", "Sprite", "Streak", "Stripes", "Surface",
+    "System", "Texture", "Trail", "Tube", "Uniform", "Vortex", "World", "build", "cloth_grid", "frames", "grid_index",
+    "init", "load_obj", "rope", "soft_lattice",
 ]

@@ -15,6 +15,7 @@ from engine import checks
 from engine.errors import EmberError
 from engine.render import meshes
 from engine.render.curves import Curve, Gradient, Noise
+from engine.render.picture import Picture
 from engine.render.textures import check_shape
 from engine.sim.emit.obj import load_obj
 
@@ -453,7 +454,8 @@ class Stripes:
         return filtered
 
 
-PATTERNS = (Solid, Checker, Stripes)
+#: Every surface pattern: a colour, a checkerboard, bands, an image.
+PATTERNS = (Solid, Checker, Stripes, Picture)
 
 
 @checks.suggest_keywords

@@ -33,7 +33,7 @@ TEXTURE_SIZE = 128
 PROCEDURAL_SHAPES = ("soft", "star", "flare", "smoke")
 
 
-def _open_rgba(owner: str, path: str) -> np.ndarray:
+def open_rgba(owner: str, path: str) -> np.ndarray:
     """(h, w, 4) float32 straight RGBA in [0, 1]; sRGB colour decoded to linear."""
     if not os.path.isfile(path):
         raise EmberError(f"{owner}: no image file {path!r}")
@@ -71,7 +71,7 @@ class Texture:
 
     def __post_init__(self):
         object.__setattr__(self, "path", os.fspath(self.path))
-        image = _open_rgba("Texture", self.path)
+        image = open_rgba("Texture", self.path)
         if min(image.shape[:2]) < 2:
             raise EmberError(f"Texture {self.path!r} is smaller than 2 x 2 pixels")
 
@@ -81,7 +81,7 @@ class Texture:
 
     def layers(self) -> np.ndarray:
         """(1, S, S, 4) float32 premultiplied RGBA."""
-        return _to_layer(_open_rgba("Texture", self.path))[None]
+        return _to_layer(open_rgba("Texture", self.path))[None]
 
 
 @checks.suggest_keywords
@@ -127,7 +127,7 @@ class Flipbook:
         checks.count("Flipbook.padding", self.padding, minimum=0)
         if self.alpha not in ALPHA_MODES:
             raise EmberError(f"Flipbook.alpha must be one of {', '.join(map(repr, ALPHA_MODES))}, got {self.alpha!r}")
-        image = _open_rgba("Flipbook", self.path)
+        image = open_rgba("Flipbook", self.path)
         inner = 2 + 2 * self.padding  # a frame of at least 2 x 2 pixels inside each cell's gutter
         if image.shape[0] < inner * self.rows or image.shape[1] < inner * self.columns:
             gutter = f" with a {self.padding} px gutter" if self.padding else ""
@@ -154,7 +154,7 @@ class Flipbook:
 
     def layers(self) -> np.ndarray:
         """(frames, S, S, 4) float32 premultiplied RGBA, in playing order."""
-        image = _open_rgba("Flipbook", self.path)
+        image = open_rgba("Flipbook", self.path)
         if self.alpha == "premultiplied":
             image = _unpremultiplied(image)
         cell_h, cell_w = image.shape[0] // self.rows, image.shape[1] // self.columns

@@ -24,6 +24,7 @@ from engine.render.looks import (
     Tube,
 )
 from engine.render.particle_light import ParticleLight
+from engine.render.picture import Picture
 from engine.render.props import Ball, Box, Heightfield, MeshProp
 from engine.render.textures import Flipbook, Texture
 from engine.scene.spec import Burst, Emitter, ParticleKind, Scene, Spawn, Trail
@@ -39,8 +40,8 @@ SPEC_CLASSES = (
     Air, AlongNormal, Attractor, Ball, Bloom, Box, BoxCollider, Burst, Camera, CameraPath, Checker, Choice, Constant,
     Contact, CurlNoise, Curve, Directional, Disk, Dot, Drag, Emitter, Flipbook, Floor, Gaussian, Gradient, Gravitation,
     Gravity, Heightfield, HeightfieldCollider, Hidden, InCone, Keyframes, KillBox, Light, Mesh, MeshCollider, MeshProp,
-    MeshSurface, Noise, OnSphere, Orbit, OrbitingDisk, Oscillation, ParticleKind, ParticleLight, Pin, Plane, Point,
-    Points, Repeller, Ribbon, Scene, Segment, SelfCollision, Solid, Spawn, Sphere, SphereCollider, SpringLayer,
+    MeshSurface, Noise, OnSphere, Orbit, OrbitingDisk, Oscillation, ParticleKind, ParticleLight, Picture, Pin, Plane,
+    Point, Points, Repeller, Ribbon, Scene, Segment, SelfCollision, Solid, Spawn, Sphere, SphereCollider, SpringLayer,
     SpringNetwork, Sprite, Streak, Stripes, Surface, Texture, Trail, Tube, Uniform, Vortex,
 )
 
