@@ -19,6 +19,7 @@ from engine.errors import EmberError
 from engine.outputs import Outputs, pipeline
 from engine.outputs.usd_cache import NEEDED_ATTRIBUTES, UsdCache, cache_path, partial_cache_path, vertex_normals
 from engine.render.camera import camera_at
+from engine.render.props import MeshProp
 from engine.sim.emit import MeshSurface, usd_mesh
 from engine.sim.pool import SlotState
 
@@ -443,3 +444,15 @@ def test_from_usd_refuses_a_missing_file_and_a_missing_package(tmp_path, monkeyp
         MeshSurface.from_usd(tmp_path / "none.usdc", "/mesh")
     assert str(error.value) == f"MeshSurface.from_usd needs the usd-core package: {HINT}"
     assert usd_mesh.INSTALL_HINT == pipeline.INSTALL_HINT
+
+
+def test_a_mesh_prop_reads_a_usd_mesh_as_an_emitter_does_and_asks_for_its_prim(tmp_path):
+    path = write_quad(tmp_path / "quad.usda")
+    prop = MeshProp(path, prim="/shapes/quad", position=(1.0, 0.0, 0.0))
+    surface = MeshSurface.from_usd(path, "/shapes/quad", offset=(1.0, 0.0, 0.0))
+    np.testing.assert_allclose(prop.vertices, surface.vertices, atol=1e-12)
+    assert prop.triangles.tolist() == surface.triangles.tolist()
+    with pytest.raises(EmberError, match="prim= names the mesh to read from the USD file"):
+        MeshProp(path)
+    with pytest.raises(EmberError, match="prim= is read from a USD file"):
+        MeshProp("effects/assets/torus.obj", prim="/torus")

@@ -11,7 +11,7 @@ what is seen is what particles and cloth hit; leave it out for a backdrop.
 * :class:`Box`: an axis-aligned box;
 * :class:`Heightfield`: ground y = h(x, z) over a rectangle, from a grid of
   heights or a greyscale image (rocks, a basin, terrain);
-* :class:`MeshProp`: a triangle mesh from an OBJ file, placed, scaled and turned.
+* :class:`MeshProp`: a triangle mesh from an OBJ or a USD file, placed, scaled and turned.
 
 Every shape but the ball is drawn as triangles (:class:`DrawnMesh`, made
 once per prop); patterns are laid out in world units, ``tile`` metres to one
@@ -36,7 +36,10 @@ from engine.sim.collide.heightfield import check_heights, rectangle
 from engine.sim.collide.mesh import RESOLUTION
 from engine.sim.collide.response import contact
 from engine.sim.emit.obj import load_obj
+from engine.sim.emit.usd_mesh import load_usd_mesh
 
+#: File suffixes a MeshProp reads with the USD reader (the rest, as OBJ).
+USD_SUFFIXES = (".usd", ".usda", ".usdc")
 #: Heightfield grid points along a side that a prop draws at most (the collider keeps every height).
 DRAWN_HEIGHTS = 129
 
@@ -268,12 +271,16 @@ class Heightfield(_Prop):
 @checks.suggest_keywords
 @dataclass(frozen=True, eq=False)
 class MeshProp(_Prop):
-    """A triangle mesh (an OBJ file, in its own units) scaled, turned about +y and moved into place.
+    """A triangle mesh (an OBJ file, in its own units, or a USD file's mesh) scaled, turned about +y and
+    moved into place.
 
     A world vertex is ``position + R_y(yaw) (scale ∘ v)``.
 
     Attributes:
-        obj: path of a Wavefront OBJ file.
+        path: a Wavefront OBJ file (``.obj``), or a USD file (``.usd``, ``.usda``, ``.usdc``) whose
+            ``UsdGeomMesh`` at ``prim`` is read in its world space, metres and Y up
+            (:mod:`engine.sim.emit.usd_mesh`; needs ``usd-core``).
+        prim: the mesh's absolute prim path in a USD file (``"/set/rock"``).
         scale: a factor, or one per axis.
         yaw: turn about +y [degrees], counter-clockwise seen from above.
         smooth: shade with vertex normals averaged over the triangles that share a vertex
@@ -281,7 +288,8 @@ class MeshProp(_Prop):
         resolution: cells along the longest side of the collider's distance grid.
     """
 
-    obj: str
+    path: str
+    prim: str | None = None
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     scale: object = 1.0
     yaw: float = 0.0
@@ -293,9 +301,9 @@ class MeshProp(_Prop):
     name: str = "mesh"
 
     def __post_init__(self):
-        if not isinstance(self.obj, (str, os.PathLike)):
-            raise EmberError(f"{self.name}.obj must be the path of an OBJ file, got {self.obj!r}")
-        object.__setattr__(self, "obj", os.fspath(self.obj))
+        if not isinstance(self.path, (str, os.PathLike)):
+            raise EmberError(f"{self.name}.path must be the path of an OBJ or USD file, got {self.path!r}")
+        object.__setattr__(self, "path", os.fspath(self.path))
         object.__setattr__(self, "position", checks.vec3(f"{self.name}.position", self.position))
         scale = checks.scalar_or_vec3(f"{self.name}.scale", self.scale)
         for value in np.atleast_1d(scale):
@@ -304,9 +312,9 @@ class MeshProp(_Prop):
         checks.finite(f"{self.name}.yaw", self.yaw)
         checks.boolean(f"{self.name}.smooth", self.smooth)
         checks.positive(f"{self.name}.tile", self.tile)
-        mesh = load_obj(self.obj)
+        mesh = self._read()
         if not len(mesh.triangles):
-            raise EmberError(f"{self.name}.obj: {self.obj} has no faces")
+            raise EmberError(f"{self.name}.path: {self.path} has no faces")
         turn = math.radians(self.yaw)
         rotation = np.array([[math.cos(turn), 0.0, math.sin(turn)], [0.0, 1.0, 0.0],
                              [-math.sin(turn), 0.0, math.cos(turn)]])
@@ -314,6 +322,16 @@ class MeshProp(_Prop):
         object.__setattr__(self, "_world", (world, mesh.triangles.astype(np.int64)))
         _finish(self, lambda c: MeshCollider(world, mesh.triangles, c.elasticity, c.friction, c.margin,
                                              self.resolution, self.name))
+
+    def _read(self):
+        """The file's mesh (vertices, triangles), by the reader its suffix names."""
+        usd = os.path.splitext(self.path)[1].lower() in USD_SUFFIXES
+        if usd and self.prim is None:
+            raise EmberError(f"{self.name}: prim= names the mesh to read from the USD file {self.path}")
+        if not usd and self.prim is not None:
+            raise EmberError(f"{self.name}: prim= is read from a USD file ({', '.join(USD_SUFFIXES)}), "
+                             f"not {self.path}")
+        return load_usd_mesh(self.path, self.prim) if usd else load_obj(self.path)
 
     @property
     def vertices(self) -> np.ndarray:
