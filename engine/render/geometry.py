@@ -1,4 +1,4 @@
-"""Opaque geometry: spring-network surfaces and tubes through a depth buffer.
+"""Opaque geometry: spring-network surfaces, tubes, props and mesh particles through a depth buffer.
 
 Rasterisation writes a *visibility buffer*: each (supersampled) pixel keeps
 the 64-bit minimum of ``depth_bits << 32 | primitive``, by integer atomic
@@ -29,7 +29,16 @@ Triangles use perspective-correct interpolation (1/z and uv/z are linear in
 screen space). Tubes are capsules around each segment, with the depth of the
 round surface facing the camera, so a rope in front of itself overlaps
 correctly. Particles of a :class:`~engine.render.looks.Mesh` look are drawn
-as small meshes through the same buffer (:mod:`engine.render.instances`).
+as small meshes through the same buffer (:mod:`engine.render.instances`), and
+the props' triangles too (:mod:`engine.render.prop_meshes`; balls are
+ray-traced per sample).
+
+While the camera holds still, what does not move (the floor, the props and
+the balls) is kept: the props and balls in a static buffer of keys made once,
+all of it in the framebuffer's backdrop; each frame rasterises only what
+moves and merges its keys with the static ones (:meth:`GeometryRenderer.draw`).
+Where particles light the scene (:mod:`engine.render.particle_light`), the
+pixels their light reaches are shaded each frame.
 """
 
 import math
@@ -79,7 +88,7 @@ SUPERSAMPLE = 2
 
 @ti.data_oriented
 class GeometryRenderer:
-    """Draws network surfaces, tubes and mesh particles into ``framebuffer``'s geometry layer.
+    """Draws network surfaces, tubes, props and mesh particles into ``framebuffer``'s geometry layer.
 
     Args:
         pool: node positions are ``pool.position[k]`` for node k.
