@@ -44,7 +44,7 @@ def scene() -> Scene:
         collides=False,
         rotation=Uniform(0.0, 6.283),
         spin=Uniform(-0.4, 0.4),
-        look=Sprite(shape="smoke", blend="over", fade=0.0, soft=0.4, lit=True,
+        look=Sprite(shape="smoke", blend="over", fade=0.0, soft=0.4, lit=True, self_shadow=0.5,
                     color_over_life=Gradient(((0.0, (1.3, 0.95, 0.7)), (0.12, (1.0, 1.0, 1.0)),
                                               (1.0, (1.1, 1.1, 1.15)))),
                     opacity_over_life=Curve(((0.0, 0.0), (0.08, 0.5), (0.5, 0.3), (1.0, 0.0))),

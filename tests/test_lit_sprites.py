@@ -68,3 +68,41 @@ def test_a_light_behind_the_camera_lights_the_middle_most(images):
 def test_lit_is_for_translucent_sprites():
     with pytest.raises(EmberError, match="Sprite.lit shades translucent sprites"):
         Sprite(lit=True)
+
+
+def shadowing(self_shadow: float = 1.5):
+    """A big lit puff (radius 0.6 m) 1.5 m above a small one, with the light straight above, and a
+    second small one aside; the transmittance of each, by its kind and x [m]."""
+    big = ParticleKind("big", color=(1.0, 1.0, 1.0), size=0.6,
+                       look=Sprite(shape="soft", blend="over", fade=0.0, lit=True, self_shadow=self_shadow))
+    small = ParticleKind("small", color=(1.0, 1.0, 1.0), size=0.05,
+                         look=Sprite(shape="soft", blend="over", fade=0.0, lit=True, self_shadow=self_shadow))
+    scene = Scene(name="shadow", description="", kinds=(big, small), capacity=8, gravity=(0.0, 0.0, 0.0),
+                  emitters=(Emitter("big", shape=Point((0.0, 1.5, 0.0)), bursts=(Burst(0.0, 1),)),
+                            Emitter("small", shape=Point((0.0, 0.0, 0.0)), bursts=(Burst(0.0, 1),)),
+                            Emitter("small", shape=Point((2.0, 0.0, 0.0)), bursts=(Burst(0.0, 1),))),
+                  light=Light(direction=(0.0, 1.0, 0.0), ambient=0.2),
+                  camera=Camera(position=(0.0, 0.5, 6.0), look_at=(0.0, 0.5, 0.0)))
+    world = engine.build(scene, SIZE, SIZE)
+    world.step()
+    world.render()
+    live = world.pool.live_mask()
+    transmitted = world.translucent.shadow.transmittance.to_numpy()[live]
+    return dict(zip(zip(world.pool.kind.to_numpy()[live], np.round(world.pool.position.to_numpy()[live, 0], 3)),
+                    transmitted))
+
+
+def test_a_puff_in_the_way_of_the_light_shadows_the_one_behind_it_by_beer_lambert():
+    """The small puff under the big one gets exp(−τ₀) of the light: the chord through the big puff's
+    middle is its diameter, σ = τ₀ / 2r times 2r. The grid's cells are under a sixth of the big puff's
+    width, and its own cells are left out of each puff's march; 3 % covers the chord's discretisation.
+    Nothing is in the way of the big puff or of the small one aside: all their light reaches them."""
+    shares = shadowing(1.5)
+    assert shares[1, 0.0] == pytest.approx(np.exp(-1.5), rel=0.03)
+    assert shares[0, 0.0] == 1.0 and shares[1, 2.0] == 1.0
+    assert shadowing(3.0)[1, 0.0] == pytest.approx(np.exp(-3.0), rel=0.06)
+
+
+def test_self_shadow_needs_lit():
+    with pytest.raises(EmberError, match="self_shadow dims the scene's light on a lit sprite: give it lit=True"):
+        Sprite(blend="over", self_shadow=1.0)

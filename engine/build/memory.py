@@ -20,6 +20,7 @@ from engine.render.framebuffer import Framebuffer
 from engine.render.geometry import GeometryRenderer
 from engine.render.instances import MeshInstances
 from engine.render.looks import Hidden, Mesh, Ribbon, Sprite, Streak
+from engine.render.self_shadow import SelfShadowing
 from engine.render.translucent import TranslucentRenderer
 from engine.scene.spec import Scene
 from engine.sim.creation import constant_or_none
@@ -183,6 +184,8 @@ def _image_bytes(scene: Scene, width: int, height: int) -> int:
         total += layout_bytes(GeometryRenderer.sample_layout(width, height, still=still, static=static))
     if over:
         total += layout_bytes(TranslucentRenderer.layout(scene.capacity, width, height, has_reducible(scene)))
+        if any(KindLook(k.look, None, None).self_shadows for k in scene.kinds):
+            total += layout_bytes(SelfShadowing.layout(scene.capacity))
     if scene.bloom is not None:
         total += layout_bytes(BloomStage.layout(scene.bloom, width, height))
     if scene.particle_light is not None:

@@ -72,6 +72,7 @@ class KindLook:
         self.reach = support_radius(look.shape) if self.round else 1.4143  # in radii
         self.soft = float(look.soft) if self.is_sprite else 0.0
         self.lit = self.is_sprite and look.lit
+        self.self_shadows = self.lit and look.self_shadow > 0.0
         self.has_soft = self.soft > 0.0
         # Rows in the curve table and layers in the atlas, set by Appearance; each curve's input,
         # (what it is keyed on, its first key, 1 / its keys' span) (engine.render.curves.INPUTS).

@@ -77,6 +77,9 @@ class Sprite:
             normal is that of the sphere seen through it, and the light wraps
             past the terminator as it does through smoke (so the side away
             from the light darkens to the ambient share without a hard edge).
+        self_shadow: for a lit sprite, the optical depth through the middle of one
+            puff at full opacity: the puffs between one and the light dim its
+            direct light by exp(−Σ) (:mod:`engine.render.self_shadow`); 0: off.
     """
 
     intensity: float = 1.0
@@ -92,6 +95,7 @@ class Sprite:
     size_noise: Noise | None = None
     soft: float = 0.0
     lit: bool = False
+    self_shadow: float = 0.0
 
     def __post_init__(self):
         _check_common(self)
@@ -102,6 +106,8 @@ class Sprite:
         checks.non_negative("Sprite.soft", self.soft)
         if checks.boolean("Sprite.lit", self.lit) and self.blend != "over":
             raise EmberError("Sprite.lit shades translucent sprites (blend='over'); an additive sprite is light")
+        if checks.non_negative("Sprite.self_shadow", self.self_shadow) > 0.0 and not self.lit:
+            raise EmberError("Sprite.self_shadow dims the scene's light on a lit sprite: give it lit=True too")
 
     name = "sprite"
 

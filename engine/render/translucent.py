@@ -36,6 +36,7 @@ import taichi as ti
 from engine.render.appearance import Appearance
 from engine.render.framebuffer import SPAN, Framebuffer
 from engine.render.reduced_layers import HALF_FROM, QUARTER_FROM, ReducedLayers
+from engine.render.self_shadow import SelfShadowing
 from engine.render.sprites import disc_columns, max_radius
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim import fields
@@ -108,6 +109,8 @@ class TranslucentRenderer:
         self.tracks_depth = self.reduces or keeps_depth
         fields.allocate(self, self._own_layout(pool.capacity, self.levels, width, height, self.tracks_depth))
         self.reduced = ReducedLayers(framebuffer, geometry, self.levels, TILE) if self.reduces else None
+        shadowing = [k for k, look in self.over_looks if look.self_shadows]
+        self.shadow = SelfShadowing(appearance, shadowing, self.light[0]) if shadowing else None
 
     @staticmethod
     def level_grids(width: int, height: int, reduces: bool) -> list[tuple[int, ...]]:
@@ -153,6 +156,8 @@ class TranslucentRenderer:
         if self.reduces:
             out.append(f"render: soft translucent sprites from {HALF_FROM:g} px radius at half, from "
                        f"{QUARTER_FROM:g} px at quarter resolution, upsampled against depth")
+        if self.shadow is not None:
+            out += self.shadow.stage_names()
         return out
 
     @ti.func
@@ -330,7 +335,10 @@ class TranslucentRenderer:
                         alpha *= seen
                         shade = 1.0
                         if ti.static(kind.lit):
-                            shade = self._shade(offset, toward)
+                            reaching = 1.0  # the share of the direct light the puffs in front let through
+                            if ti.static(kind.self_shadows):
+                                reaching = self.shadow.transmittance[i]
+                            shade = self._shade(offset, toward, reaching)
                         premultiplied = color * texel.xyz * (opacity * seen * shade)
                         # "under": what is already composited lies in front.
                         under = vec4(held.xyz + held.w * premultiplied, held.w * (1.0 - alpha))
@@ -343,14 +351,15 @@ class TranslucentRenderer:
                                 self.over_depth[py, px] += held.w * alpha * z
 
     @ti.func
-    def _shade(self, offset: vec2, toward: vec3) -> float:
+    def _shade(self, offset: vec2, toward: vec3, reaching: float) -> float:
         """The light on a lit sprite at ``offset`` (from its centre, in radii: x right, y up): the
-        scene's ambient share plus its wrapped diffuse, on the normal of the sphere seen there.
-        ``toward``: the direction to the light in the same frame (z toward the camera)."""
+        scene's ambient share plus its wrapped diffuse, on the normal of the sphere seen there, the
+        diffuse times ``reaching`` (self-shadowing; 1 without). ``toward``: the direction to the light
+        in the same frame (z toward the camera)."""
         _direction, intensity, ambient = ti.static(self.light)
         n = vec3(offset.x, offset.y, ti.sqrt(ti.max(1.0 - offset.dot(offset), 0.0))).normalized(1e-6)
         diffuse = ti.max((n.dot(toward) + LIGHT_WRAP) / (1.0 + LIGHT_WRAP), 0.0) * intensity
-        return ambient + (1.0 - ambient) * diffuse
+        return ambient + (1.0 - ambient) * diffuse * reaching
 
     @ti.func
     def _mark_rows(self, y0: ti.i32, y1: ti.i32, x0: ti.i32, x1: ti.i32):
@@ -387,7 +396,9 @@ class TranslucentRenderer:
     # -- the pass -----------------------------------------------------------
 
     def draw(self, view: View) -> None:
-        """Composite every translucent particle seen from ``view``."""
+        """Composite every translucent particle seen from ``view`` (after the self-shadowing's march)."""
+        if self.shadow is not None:
+            self.shadow.update()
         self._draw(view)
 
     @ti.kernel
