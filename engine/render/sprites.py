@@ -312,8 +312,24 @@ class SpriteRenderer:
                 lo = ti.max(ti.floor(ti.min(here, after) - reach), 0.0)
                 hi = ti.min(ti.ceil(ti.max(here, after) + reach), vec2(fb.width - 1, fb.height - 1))
                 if (hi - lo).x * (hi - lo).y < MAX_STREAK_PIXELS:
+                    # Each row visits only the columns within reach of the segment's line (no pixel past
+                    # it has any coverage): a long diagonal segment costs its area, not its box's.
+                    across = vec2(-axis.y, axis.x) / ti.sqrt(length2)
+                    slab = ti.max(ti.max(w0, w1), 0.5) + 0.5
                     for py in range(ti.i32(lo.y), ti.i32(hi.y) + 1):
-                        for px in range(ti.i32(lo.x), ti.i32(hi.x) + 1):
+                        first, last = ti.i32(lo.x), ti.i32(hi.x)
+                        offset = across.y * (float(py) + 0.5 - here.y)
+                        if ti.abs(across.x) > 1e-6:
+                            a = here.x + (-slab - offset) / across.x
+                            b = here.x + (slab - offset) / across.x
+                            # Clamped before the casts: a line near the horizontal reaches far off the box.
+                            left = ti.math.clamp(ti.min(a, b), lo.x - 1.0, hi.x + 1.0)
+                            right = ti.math.clamp(ti.max(a, b), lo.x - 1.0, hi.x + 1.0)
+                            first = ti.max(first, ti.i32(ti.floor(left - 0.5)))
+                            last = ti.min(last, ti.i32(ti.ceil(right - 0.5)))
+                        elif ti.abs(offset) > slab:
+                            last = first - 1
+                        for px in range(first, last + 1):
                             q = vec2(px + 0.5, py + 0.5)
                             if (q - here).dot(d0) >= 0.0 and (q - after).dot(d1) < 0.0:
                                 u = ti.math.clamp((q - here).dot(axis) / length2, 0.0, 1.0)
