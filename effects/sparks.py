@@ -1,4 +1,4 @@
-"""Sparks: a grinder throws white-hot sparks at the floor, where they bounce in arcs, split and cool to red."""
+"""Sparks: a grinder throws white-hot sparks that light the floor, bounce on it in arcs, split and cool."""
 
 from engine import (
     Camera,
@@ -17,6 +17,7 @@ from engine import (
     ParticleLight,
     Plane,
     Point,
+    Ribbon,
     Scene,
     Spawn,
     Streak,
@@ -45,8 +46,9 @@ def scene() -> Scene:
         # Each bounce breaks off two smaller, shorter-lived flecks.
         on_contact=(Spawn("fleck", count=2, velocity=Directional(InCone((0.0, 1.0, 0.0), 60.0), Uniform(0.5, 2.0)),
                           inherit=0.4),),
-        # Dimmer for their first frames, where every streak starts at the wheel and they pile up.
-        look=Streak(intensity=1.0, fade=0.6, color_over_life=COOLING, opacity_over_life=LEAVING),
+        # A ribbon through its last five frames draws each arc and bounce as the eye keeps it; dimmer
+        # for its first frames, where every spark starts at the wheel and they pile up.
+        look=Ribbon(length=5, intensity=1.0, fade=0.6, color_over_life=COOLING, opacity_over_life=LEAVING),
     )
     fleck = ParticleKind(
         "fleck",
