@@ -172,8 +172,11 @@ def test_a_heightfield_holds_grains_on_its_bilinear_surface_and_none_falls_throu
     assert np.abs(rest[:, 1] - surface).max() < 1e-3
 
 
-def test_cloth_dropped_on_a_block_stays_a_margin_above_it():
-    block = Box((-0.4, 0.0, -0.4), (0.4, 0.5, 0.4), collide=Contact(0.0, 0.8, margin=0.02), name="block")
+@pytest.mark.parametrize("shape", ["box", "mesh"])
+def test_cloth_dropped_on_a_block_stays_a_margin_above_it(shape, tmp_path):
+    low, high, touch = (-0.4, 0.0, -0.4), (0.4, 0.5, 0.4), Contact(0.0, 0.8, margin=0.02)
+    block = Box(low, high, collide=touch, name="block") if shape == "box" else \
+        MeshProp(write_box_obj(tmp_path / "block.obj", low, high), collide=touch, name="block")
     cloth = cloth_grid("cloth", (-0.6, 0.8, -0.6), (1.2, 0.0, 0.0), (0.0, 0.0, 1.2), 7, 7, 0.5,
                        SpringLayer(100.0, 0.2))  # 10 g a node: ω dt = √(k/m) dt = 0.4, well inside stability
     scene = Scene(name="drape", description="", kinds=(ParticleKind("cloth", look=Hidden()),), emitters=(),
@@ -181,8 +184,16 @@ def test_cloth_dropped_on_a_block_stays_a_margin_above_it():
     nodes = run(scene, 1.0)
     inside = (np.abs(nodes[:, 0]) < 0.4) & (np.abs(nodes[:, 2]) < 0.4)
     assert inside.sum() >= 9  # the 3 x 3 nodes over the top (spacing 0.2 m)
-    # Each node that ends a frame above the top is pushed to top + margin at least (e = 0 projects).
-    assert (nodes[inside, 1] >= 0.5 + 0.02 - 1e-5).all()
+    # Each node that ends a frame above the top is pushed to top + margin at least (e = 0 projects). The
+    # mesh's grid is linear across the face, to its float32 values (1e-4, as for the grains), but rounds
+    # the edges by up to a cell: nodes within two cells of an edge may rest up to a cell lower.
+    if shape == "box":
+        assert (nodes[inside, 1] >= 0.5 + 0.02 - 1e-5).all()
+    else:
+        cell = block.collider().distance_grid.cell
+        assert (nodes[inside, 1] >= 0.5 + 0.02 - cell).all()
+        clear = inside & (np.abs(nodes[:, 0]) < 0.4 - 2 * cell) & (np.abs(nodes[:, 2]) < 0.4 - 2 * cell)
+        assert clear.sum() >= 9 and (nodes[clear, 1] >= 0.5 + 0.02 - 1e-4).all()
 
 
 # --- the scene ---------------------------------------------------------------
