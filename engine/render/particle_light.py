@@ -35,7 +35,6 @@ from engine import checks
 from engine.errors import EmberError
 from engine.sim import fields
 from engine.sim.kinds import dispatch
-from engine.sim.pool import SlotState
 from engine.sim.schedule import each_slot
 
 vec3 = ti.math.vec3
@@ -162,13 +161,8 @@ class ParticleLighting:
 
     @ti.func
     def _add_slot(self, i: ti.i32):
-        p = self.pool
-        if p.state[i] == SlotState.ALIVE:
-            born = True
-            if ti.static(p.has_age):
-                born = p.age[i] >= 0.0
-            if born:
-                dispatch(p.kind_of(i), self.lighting_looks, self._add_kind, (i,))
+        if self.pool.shown(i):
+            dispatch(self.pool.kind_of(i), self.lighting_looks, self._add_kind, (i,))
 
     @ti.func
     def _add_kind(self, kind: ti.template(), i: ti.i32):

@@ -21,7 +21,6 @@ import taichi as ti
 
 from engine.sim import fields
 from engine.sim.kinds import dispatch
-from engine.sim.pool import SlotState
 from engine.sim.schedule import each_slot
 
 vec3 = ti.math.vec3
@@ -74,13 +73,8 @@ class SelfShadowing:
 
     @ti.func
     def _each_puff(self, i: ti.i32, func: ti.template()):
-        p = self.pool
-        if p.state[i] == SlotState.ALIVE:
-            born = True
-            if ti.static(p.has_age):
-                born = p.age[i] >= 0.0
-            if born:
-                dispatch(p.kind_of(i), self.shadowing, func, (i,))
+        if self.pool.shown(i):
+            dispatch(self.pool.kind_of(i), self.shadowing, func, (i,))
 
     @ti.func
     def _bound_slot(self, i: ti.i32):

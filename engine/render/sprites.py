@@ -21,7 +21,7 @@ from engine.render.appearance import Appearance, KindLook
 from engine.render.framebuffer import Framebuffer
 from engine.render.view import NEAR, Raster, View, project_at, view_depth
 from engine.sim.kinds import dispatch
-from engine.sim.pool import ParticlePool, SlotState
+from engine.sim.pool import ParticlePool
 from engine.sim.schedule import each_slot
 
 vec3 = ti.math.vec3
@@ -229,13 +229,10 @@ class SpriteRenderer:
     @ti.func
     def _draw_slot(self, i: ti.i32, view: ti.template(), newest: ti.i32):
         p = self.pool
-        if p.state[i] == SlotState.ALIVE:
-            born = True
-            if ti.static(p.has_age):
-                born = p.age[i] >= 0.0
+        if p.shown(i):
             x = p.position[i]
             z = view_depth(view, x)
-            if born and z > NEAR:
+            if z > NEAR:
                 cx, cy = project_at(view, self.raster, x, z)
                 dispatch(p.kind_of(i), self.additive_looks, self._draw_kind, (i, view, cx, cy, z, newest))
 

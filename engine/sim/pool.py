@@ -194,6 +194,16 @@ class ParticlePool:
         return k
 
     @ti.func
+    def shown(self, i: ti.i32) -> bool:
+        """Whether slot ``i`` holds a living particle that is born: one made at a sub-frame time waits
+        (age < 0) until its time comes, unseen."""
+        out = self.state[i] == SlotState.ALIVE
+        if ti.static(self.has_age):
+            if out:
+                out = self.age[i] >= 0.0
+        return out
+
+    @ti.func
     def mark_pending(self):
         """Raise the PENDING counter: the next lifecycle pass has work (see :mod:`engine.sim.lifecycle`).
 
