@@ -35,7 +35,6 @@ class PropMeshes:
         corners = positions.astype(np.float64)[triangles]
         self.count = len(triangles)
         self.first, self.end = first, first + self.count
-        self.vertex_count = len(positions)
         self.vertex = fields.vector(3, float, len(positions))
         self.normal = fields.vector(3, float, len(positions))
         self.uv = fields.vector(2, float, len(positions))

@@ -225,15 +225,16 @@ class Heightfield(_Prop):
     def __post_init__(self):
         checks.finite(f"{self.name}.height", self.height)
         checks.finite(f"{self.name}.base", self.base)
+        read = _read_heights(self.name, self.heights, self.height)  # checked once, the image read once
         if not isinstance(self.heights, (str, os.PathLike)):
-            object.__setattr__(self, "heights", check_heights(f"{self.name}.heights", self.heights))
-        grid = _read_heights(self.name, self.heights, self.height) + self.base
-        object.__setattr__(self, "_grid", grid)
+            object.__setattr__(self, "heights", read)
+        object.__setattr__(self, "_grid", read + self.base)
         low, high = rectangle(self.name, self.low, self.high)
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
         checks.positive(f"{self.name}.tile", self.tile)
-        _finish(self, lambda c: HeightfieldCollider(grid, low, high, c.elasticity, c.friction, c.margin, self.name))
+        _finish(self, lambda c: HeightfieldCollider(self._grid, low, high, c.elasticity, c.friction, c.margin,
+                                                    self.name))
 
     @property
     def grid(self) -> np.ndarray:
