@@ -10,7 +10,7 @@ import taichi as ti
 
 from engine import checks
 from engine.errors import EmberError
-from engine.sim.collide.response import respond
+from engine.sim.collide.response import check_response, respond
 
 vec3 = ti.math.vec3
 
@@ -33,9 +33,7 @@ class BoxCollider:
             raise EmberError(f"box.low must be below box.high in every axis, got {low} and {high}")
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
-        object.__setattr__(self, "elasticity", checks.unit_interval("box.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval("box.friction", self.friction))
-        object.__setattr__(self, "margin", checks.non_negative("box.margin", self.margin))
+        check_response(self, "box")
 
     def layout(self) -> list:
         """No fields: the shape is a few constants in the kernel."""

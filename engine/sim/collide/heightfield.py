@@ -18,7 +18,7 @@ import taichi as ti
 from engine import checks
 from engine.errors import EmberError
 from engine.sim import fields
-from engine.sim.collide.response import respond
+from engine.sim.collide.response import check_response, respond
 
 vec2, vec3 = ti.math.vec2, ti.math.vec3
 
@@ -56,9 +56,7 @@ class HeightfieldCollider:
         low, high = rectangle(self.name, self.low, self.high)
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
-        object.__setattr__(self, "elasticity", checks.unit_interval(f"{self.name}.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval(f"{self.name}.friction", self.friction))
-        object.__setattr__(self, "margin", checks.non_negative(f"{self.name}.margin", self.margin))
+        check_response(self, self.name)
 
     def layout(self) -> list:
         """The field a world allocates for the heights."""

@@ -24,7 +24,7 @@ from engine import checks
 from engine.errors import EmberError
 from engine.sim import fields
 from engine.sim.collide.distance_grid import DistanceGrid, bake
-from engine.sim.collide.response import respond
+from engine.sim.collide.response import check_response, respond
 
 vec3 = ti.math.vec3
 
@@ -65,9 +65,7 @@ class MeshCollider:
             raise EmberError(f"{self.name}.triangles refers to a vertex it does not have")
         object.__setattr__(self, "vertices", vertices)
         object.__setattr__(self, "triangles", triangles.astype(np.int64))
-        object.__setattr__(self, "elasticity", checks.unit_interval(f"{self.name}.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval(f"{self.name}.friction", self.friction))
-        object.__setattr__(self, "margin", checks.non_negative(f"{self.name}.margin", self.margin))
+        check_response(self, self.name)
         checks.count(f"{self.name}.resolution", self.resolution, minimum=4, maximum=256)
 
     @functools.cached_property

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from engine import checks
-from engine.sim.collide.response import respond
+from engine.sim.collide.response import check_response, respond
 
 vec3 = ti.math.vec3
 
@@ -30,8 +30,7 @@ class Plane:
     def __post_init__(self):
         object.__setattr__(self, "point", checks.vec3("plane.point", self.point))
         object.__setattr__(self, "normal", checks.unit_vec3("plane.normal", self.normal))
-        object.__setattr__(self, "elasticity", checks.unit_interval("plane.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval("plane.friction", self.friction))
+        check_response(self, "plane", margin=False)  # a plane has no margin
 
     def layout(self) -> list:
         """No fields: the shape is a few constants in the kernel."""

@@ -42,6 +42,15 @@ def respond(x: vec3, v: vec3, n: vec3, depth: float, e: float, mu: float):
     return x, v
 
 
+def check_response(spec, owner: str, margin: bool = True) -> None:
+    """Check and normalise ``spec``'s ``elasticity`` and ``friction`` (each in [0, 1]) and, with ``margin``,
+    its ``margin`` (>= 0), naming them ``owner.field``: what every collider and a :class:`Contact` share."""
+    object.__setattr__(spec, "elasticity", checks.unit_interval(f"{owner}.elasticity", spec.elasticity))
+    object.__setattr__(spec, "friction", checks.unit_interval(f"{owner}.friction", spec.friction))
+    if margin:
+        object.__setattr__(spec, "margin", checks.non_negative(f"{owner}.margin", spec.margin))
+
+
 @checks.suggest_keywords
 @dataclass(frozen=True)
 class Contact:
@@ -58,9 +67,7 @@ class Contact:
     margin: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "elasticity", checks.unit_interval("collide.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval("collide.friction", self.friction))
-        object.__setattr__(self, "margin", checks.non_negative("collide.margin", self.margin))
+        check_response(self, "collide")
 
 
 def contact(name: str, value) -> "Contact | None":

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from engine import checks
-from engine.sim.collide.response import respond
+from engine.sim.collide.response import check_response, respond
 
 vec3 = ti.math.vec3
 
@@ -25,9 +25,7 @@ class SphereCollider:
     def __post_init__(self):
         object.__setattr__(self, "center", checks.vec3("sphere.center", self.center))
         object.__setattr__(self, "radius", checks.positive("sphere.radius", self.radius))
-        object.__setattr__(self, "elasticity", checks.unit_interval("sphere.elasticity", self.elasticity))
-        object.__setattr__(self, "friction", checks.unit_interval("sphere.friction", self.friction))
-        object.__setattr__(self, "margin", checks.non_negative("sphere.margin", self.margin))
+        check_response(self, "sphere")
 
     def layout(self) -> list:
         """No fields: the shape is a few constants in the kernel."""
